@@ -1,0 +1,202 @@
+"""N simulations of the leg as one TorchRL env, stepped in C threads by ``mujoco.batch``.
+
+    env = make_env("locomotion", stiffness=[0, 2000, 7000], num_envs=3, seed=0)
+    td = env.rollout(1000)
+
+Stiffness is a scalar or one value per simulation, so one batch can hold a whole
+sweep. Observations are named entries (see :func:`tendon_rl.envs.tasks.observation_shapes`)
+plus ``diverged``: a simulation that diverges ends its episode (``terminated``) with
+``diverged`` set, while the others go on.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import batch as mjbatch
+from tensordict import TensorDict
+from torchrl.data import Binary, Bounded, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from tendon_rl.envs import tasks as T
+from tendon_rl.envs.model import check_stiffness, make_model
+
+_VEL = mujoco.mjtStage.mjSTAGE_VEL.value
+_NONE = mujoco.mjtStage.mjSTAGE_NONE.value
+
+
+def _stiffness_per_sim(stiffness, num_envs: int) -> np.ndarray:
+    values = np.atleast_1d(np.asarray(stiffness, dtype=object))
+    if values.ndim != 1 or len(values) not in (1, num_envs):
+        raise ValueError(f"stiffness must be a number or a list of num_envs={num_envs} numbers; "
+                         f"got {len(values)} values")
+    k = np.array([check_stiffness(v) for v in values], dtype=np.float64)
+    return np.broadcast_to(k, (num_envs,)).copy()
+
+
+class TendonLegEnv(EnvBase):
+    """``num_envs`` independent simulations of one task, ``batch_size=[num_envs]``.
+
+    Each simulation has its own random stream (reset noise, point-to-point targets),
+    spawned from ``seed``; actions are muscle activations in [0, 1].
+    """
+
+    def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed: int = 0,
+                 nthread: int | None = None, device="cpu", **model_options):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
+        self.task = T.get_task(task)
+        self.num_envs = n = int(num_envs)
+        k = _stiffness_per_sim(stiffness, n)
+        super().__init__(device=device, batch_size=torch.Size([n]))
+        self.model = make_model(self.task.variant, 0.0, **model_options)
+        self.layout = T.Layout.of(self.model)
+        self.control_dt = self.model.opt.timestep * self.task.n_sub_steps
+        if nthread is None:
+            nthread = min(n, os.cpu_count() or 1)
+        # persistent: each simulation keeps its MjData, so the velocity stage that
+        # makes tendon lengths and velocities current after a step costs nothing.
+        self.sim = mjbatch.Batch(self.model, n, nthread=nthread, persistent=True)
+        self._stiffness = self.sim.expand("tendon_stiffness")
+        self._stiffness[:] = k[:, None]
+        self._state = {f: self.sim.bind(f) for f in ("qpos", "qvel", "act", "ctrl")}
+        self._derived = {f: self.sim.bind(f) for f in ("ten_length", "ten_velocity", "actuator_force")}
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._warnings = np.zeros(n)
+        self._diverged = np.zeros(n, dtype=bool)
+        self._targets = None
+        self._set_seed(seed)
+        self._make_specs()
+        self._reset_sims(np.arange(n))
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Per-simulation K, N/m ``[num_envs]`` (read-only view; use :meth:`set_stiffness`)."""
+        out = self._stiffness[:, 0]
+        out.flags.writeable = False
+        return out
+
+    def set_stiffness(self, stiffness) -> None:
+        """Change K at runtime, a scalar or one value per simulation."""
+        self._stiffness[:] = _stiffness_per_sim(stiffness, self.num_envs)[:, None]
+
+    # specs ---------------------------------------------------------------
+    def _make_specs(self):
+        n = self.num_envs
+        shapes = T.observation_shapes(self.layout, self.task)
+        offsets = np.cumsum([0] + [s[0] for s in shapes.values()])
+        self._obs_slices = {k: slice(int(a), int(b)) for k, a, b in zip(shapes, offsets[:-1], offsets[1:])}
+        self._obs_width = int(offsets[-1])
+        self._obs_sizes = [s[0] for s in shapes.values()]
+        self.observation_spec = Composite(
+            {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()}
+            | {"diverged": Binary(n=1, shape=(n, 1), dtype=torch.bool)},
+            shape=(n,),
+        )
+        self.action_spec = Bounded(low=0.0, high=1.0, shape=(n, self.model.nu), dtype=torch.float32)
+        self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
+        self.done_spec = Composite(
+            {k: Binary(n=1, shape=(n, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")},
+            shape=(n,),
+        )
+
+    # seeding -------------------------------------------------------------
+    def _set_seed(self, seed: int | None):
+        seed = 0 if seed is None else int(seed)
+        self._rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(self.num_envs)]
+        self._seed = seed
+        return seed
+
+    # simulation ----------------------------------------------------------
+    def _reset_sims(self, ids: np.ndarray) -> None:
+        ids = np.asarray(ids, dtype=np.int32)
+        self.sim.reset(ids, stage=_NONE)
+        qpos, qvel = self._state["qpos"], self._state["qvel"]
+        targets = []
+        for i in ids:
+            qpos[i], qvel[i] = T.initial_state(self.model, self.task, self._rngs[i])
+            targets.append(self.task.target(self._rngs[i]))
+        self._state["act"][ids] = 0.0
+        self._state["ctrl"][ids] = 0.0
+        if targets and targets[0] is not None:
+            if self._targets is None:
+                self._targets = np.zeros((self.num_envs, *targets[0].shape))
+            self._targets[ids] = np.stack(targets)
+        self.sim.forward(ids, stage=_VEL)
+        self._steps[ids] = 0
+        self._diverged[ids] = False
+        self._warnings[ids] = T.warning_count(self.sim.warning[ids])
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        d, s = self._derived, self._state
+        obs = T.observe(self.layout, s["qpos"], s["qvel"], s["act"], d["ten_length"],
+                        d["ten_velocity"], d["actuator_force"], self._stiffness,
+                        self.model.tendon_lengthspring[:, 0], self.model.tendon_damping)
+        if self._targets is not None:
+            step = np.minimum(self._steps, self._targets.shape[1] - 1)
+            obs["target"] = self._targets[np.arange(self.num_envs), step]
+        return obs
+
+    def _tensordict(self, obs: dict, done: np.ndarray, **extra) -> TensorDict:
+        """Observation entries and done flags ``[N, 3]`` (done, terminated, truncated)."""
+        # One float32 buffer for all entries, one conversion to torch.
+        buf = np.empty((self.num_envs, self._obs_width), dtype=np.float32)
+        for k, sl in self._obs_slices.items():
+            buf[:, sl] = obs[k]
+        out = dict(zip(self._obs_slices, torch.from_numpy(buf).split(self._obs_sizes, dim=1)))
+        flags = torch.from_numpy(np.concatenate([done, self._diverged[:, None]], axis=1)).split(1, dim=1)
+        out.update(zip(("done", "terminated", "truncated", "diverged"), flags), **extra)
+        # The entries are built right here with the env's batch size, on the CPU:
+        # skip TensorDict's validation of them (a measurable share of a step).
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+
+    # EnvBase -------------------------------------------------------------
+    def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        ids = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask.reshape(-1).numpy())
+        self._reset_sims(ids)
+        return self._tensordict(self._observation(), np.zeros((self.num_envs, 3), dtype=bool))
+
+    def _step(self, tensordict: TensorDict) -> TensorDict:
+        action = T.check_action(tensordict.get("action").detach().cpu().numpy())
+        s, chassis = self._state, self.layout.chassis
+        x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
+        s["ctrl"][:] = action
+        self.sim.step(nstep=self.task.n_sub_steps, stage=_VEL)
+        self._steps += 1
+        warnings = T.warning_count(self.sim.warning)
+        diverged = T.diverged(self.layout, s["qpos"], s["qvel"], warnings > self._warnings)
+        self._warnings = warnings
+        self._diverged |= diverged
+        obs = self._observation()
+        target_now = None
+        if self._targets is not None:
+            target_now = self._targets[np.arange(self.num_envs), np.minimum(self._steps - 1, self._targets.shape[1] - 1)]
+        reward = self.task.reward(x_before, obs, target_now, self.control_dt)
+        if diverged.any():
+            # A diverged state says nothing about the policy: no reward, and no
+            # non-finite value leaks out (MuJoCo has usually reset it already).
+            reward = np.where(diverged, 0.0, reward)
+            obs = {k: np.where(diverged.reshape(-1, *[1] * (v.ndim - 1)), np.nan_to_num(v, posinf=0.0, neginf=0.0), v)
+                   for k, v in obs.items()}
+        done = np.empty((self.num_envs, 3), dtype=bool)
+        done[:, 1] = self._diverged
+        done[:, 2] = (self._steps >= self.task.time_limit) & ~self._diverged
+        done[:, 0] = done[:, 1] | done[:, 2]
+        return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
+
+
+def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed: int = 0, **kwargs) -> TendonLegEnv:
+    """The batched TorchRL env of ``task`` with ``num_envs`` simulations.
+
+    Args:
+      task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion).
+      stiffness: K in N/m, a number or one per simulation.
+      num_envs: number of simulations, >= 1.
+      seed: seeds every simulation's random stream.
+      kwargs: ``nthread`` and the model options of :func:`tendon_rl.envs.model.make_model`.
+    """
+    return TendonLegEnv(task, stiffness=stiffness, num_envs=num_envs, seed=seed, **kwargs)

@@ -1,0 +1,171 @@
+"""The tendon leg as a dm_control suite-style domain.
+
+    from tendon_rl.envs import domain
+    env = domain.SUITE["cyclical"](stiffness=7000)
+    env = domain.load("locomotion", stiffness=5000, random=0)
+
+Each factory takes the physical parameters (``stiffness=`` and the model options of
+:func:`tendon_rl.envs.model.make_model`) and returns a ``control.Environment``. The
+tasks' logic lives in :mod:`tendon_rl.envs.tasks`, shared with the other interfaces.
+"""
+
+from __future__ import annotations
+
+import collections
+import functools
+
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_control import mujoco as dm_mujoco
+
+from tendon_rl.envs import tasks as T
+from tendon_rl.envs.model import JOINTS, TENDONS, model_xml
+
+SUITE = containers.TaggedTasks()
+
+
+def get_model_and_assets(variant: str = "air", stiffness: float = 0.0, **options):
+    """MJCF text of the leg and its (no) assets."""
+    return model_xml(variant, stiffness, **options), {}
+
+
+class Physics(dm_mujoco.Physics):
+    """The leg's physics, with named accessors.
+
+    A step whose MuJoCo warnings rise (a diverging simulation; MuJoCo then resets the
+    state) does not raise: it sets :attr:`diverged`, and the task ends the episode.
+    """
+
+    diverged = False
+
+    def step(self, nstep: int = 1) -> None:
+        warned = False
+        try:
+            super().step(nstep)
+        except control.PhysicsError:
+            warned = True
+        d = self.data
+        self.diverged = self.diverged or bool(
+            T.diverged(self.layout, d.qpos[None], d.qvel[None], np.array([warned]))[0])
+
+    def after_reset(self):
+        self.diverged = False
+        super().after_reset()
+
+    @functools.cached_property
+    def layout(self) -> T.Layout:
+        return T.Layout.of(self.model.ptr)
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Parallel tendon stiffness K of each tendon, N/m (writable)."""
+        return self.named.model.tendon_stiffness[list(TENDONS)]
+
+    def set_stiffness(self, stiffness: float) -> None:
+        self.model.tendon_stiffness[:] = T.check_stiffness(stiffness)
+
+    def joint_angles(self) -> np.ndarray:
+        return self.named.data.qpos[list(JOINTS)].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.named.data.qvel[list(JOINTS)].copy()
+
+    def tendon_lengths(self) -> np.ndarray:
+        return self.named.data.ten_length[list(TENDONS)].copy()
+
+    def activations(self) -> np.ndarray:
+        return self.data.act.copy()
+
+    def chassis_x(self) -> float:
+        """Forward position of the chassis, m (0 for the fixed ``air`` body)."""
+        layout = self.layout
+        return float(self.data.qpos[layout.chassis[0]]) if len(layout.chassis) else 0.0
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """The named observation entries shared with the other interfaces (no target)."""
+        m, d = self.model, self.data
+        obs = T.observe(self.layout, d.qpos[None], d.qvel[None], d.act[None],
+                        d.ten_length[None], d.ten_velocity[None], d.actuator_force[None],
+                        m.tendon_stiffness, m.tendon_lengthspring[:, 0], m.tendon_damping)
+        return {k: v[0] for k, v in obs.items()}
+
+    def tendon_forces(self) -> np.ndarray:
+        """Total tension of each tendon (muscle + spring + damper), N."""
+        return self.observe()["tendon_force"]
+
+
+class LegTask(base.Task):
+    """A task of :data:`tendon_rl.envs.tasks.TASKS` as a dm_control Task."""
+
+    def __init__(self, task: T.Task, random=None):
+        self.spec = task
+        self._target = None
+        self._step = 0
+        self._x_before = 0.0
+        super().__init__(random=random)
+
+    def initialize_episode(self, physics: Physics):
+        qpos, qvel = T.initial_state(physics.model.ptr, self.spec, self.random)
+        physics.data.qpos[:] = qpos
+        physics.data.qvel[:] = qvel
+        physics.data.act[:] = 0.0
+        physics.data.ctrl[:] = 0.0
+        self._target = self.spec.target(self.random)
+        self._step = 0
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics: Physics):
+        a = T.check_action(action)
+        self._x_before = physics.chassis_x()
+        super().before_step(a, physics)
+
+    def after_step(self, physics: Physics):
+        self._step += 1
+
+    def _target_at(self, step: int) -> np.ndarray:
+        return self._target[min(step, len(self._target) - 1)]
+
+    def get_observation(self, physics: Physics):
+        obs = collections.OrderedDict(physics.observe())
+        if self._target is not None:
+            obs["target"] = self._target_at(self._step)
+        obs["diverged"] = np.array([physics.diverged])
+        return obs
+
+    def get_reward(self, physics: Physics) -> float:
+        if physics.diverged:
+            return 0.0
+        obs = {k: v[None] for k, v in physics.observe().items()}
+        target = None if self._target is None else self._target_at(self._step - 1)[None]
+        return float(self.spec.reward(np.array([self._x_before]), obs, target,
+                                      T.PHYSICS_DT * self.spec.n_sub_steps)[0])
+
+    def get_termination(self, physics: Physics):
+        return 0.0 if physics.diverged else None
+
+
+def load(task: str, stiffness: float = 0.0, random=None, environment_kwargs=None, **options):
+    """A dm_control environment of ``task`` (see :data:`SUITE`)."""
+    spec = T.get_task(task)
+    physics = Physics.from_xml_string(*get_model_and_assets(spec.variant, stiffness, **options))
+    control_dt = T.PHYSICS_DT * spec.n_sub_steps
+    # Half a step short of the limit, so that float rounding of time_limit /
+    # control_timestep cannot add or drop a step.
+    return control.Environment(
+        physics, LegTask(spec, random=random),
+        time_limit=(spec.time_limit - 0.5) * control_dt,
+        n_sub_steps=spec.n_sub_steps, **(environment_kwargs or {}))
+
+
+def _factory(name: str):
+    def factory(stiffness: float = 0.0, random=None, environment_kwargs=None, **options):
+        return load(name, stiffness, random=random, environment_kwargs=environment_kwargs, **options)
+    factory.__name__ = name
+    factory.__doc__ = f"{T.TASKS[name].description}."
+    return factory
+
+
+for _name in T.TASKS:
+    SUITE.add("benchmarking" if _name != "babble" else "data")(_factory(_name))

@@ -1,0 +1,179 @@
+"""The tendon-driven leg as a MuJoCo model, built from the facts in the model spec.
+
+One builder serves the three variants (``air``, ``walk``, ``gantry``); stiffness,
+tendon damping, integrator and timestep are parameters of it, never copies of a
+file. Stiffness is also a runtime parameter: ``model.tendon_stiffness[:] = K`` gives
+the same trajectories as building with ``stiffness=K`` (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+
+VARIANTS = ("air", "walk", "gantry")
+INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4", "discrete")
+TENDONS = ("T0", "T1", "T2")
+JOINTS = ("hip", "knee")
+# Stiffness values of the published sweep, N/m.
+PUBLISHED_STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
+# Total mass of the PPO ("gantry") body, kg; the other variants weigh 7.703 kg.
+GANTRY_TOTAL_MASS = 14.0
+
+
+@dataclass(frozen=True)
+class Variant:
+    chassis_z: float
+    chassis_joints: tuple[str, ...]
+    joint_frictionloss: float
+    rootx_frictionloss: float
+    total_mass: float | None  # None: the masses as specified
+
+
+_VARIANTS = {
+    "air": Variant(0.10, (), 30.0, 0.0, None),
+    "walk": Variant(-0.05, ("rootx",), 30.0, 10.0, None),
+    "gantry": Variant(-0.20, ("rootx", "rootz"), 3.0, 5.0, GANTRY_TOTAL_MASS),
+}
+
+
+def _capsule_volume(radius: float, length: float) -> float:
+    return math.pi * radius**2 * length + 4.0 / 3.0 * math.pi * radius**3
+
+
+def _leg_mass() -> float:
+    """Total mass of the specified bodies, kg (7.703)."""
+    capsules = _capsule_volume(0.045, 0.5) + _capsule_volume(0.045, 0.34 * math.sqrt(2))
+    return 0.1 + 2 * 0.3 + 1000.0 * capsules
+
+
+def check_choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(str, allowed))}; got {value!r}")
+
+
+def check_stiffness(stiffness, name: str = "stiffness") -> float:
+    """A stiffness in N/m: a finite number >= 0."""
+    try:
+        k = float(stiffness)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite number >= 0 (N/m); got {stiffness!r}") from None
+    if not math.isfinite(k) or k < 0:
+        raise ValueError(f"{name} must be a finite number >= 0 (N/m); got {stiffness!r}")
+    return k
+
+
+def _positive(name: str, value) -> float:
+    v = float(value)
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a finite number > 0; got {value!r}")
+    return v
+
+
+def model_xml(
+    variant: str = "air",
+    stiffness: float = 0.0,
+    *,
+    tendon_damping: float = 100.0,
+    integrator: str = "Euler",
+    timestep: float = 0.01,
+) -> str:
+    """MJCF text of the leg. See :func:`make_model` for the parameters."""
+    check_choice("variant", variant, VARIANTS)
+    check_choice("integrator", integrator, INTEGRATORS)
+    k = check_stiffness(stiffness)
+    b = check_stiffness(tendon_damping, "tendon_damping")
+    dt = _positive("timestep", timestep)
+    v = _VARIANTS[variant]
+
+    chassis_joints = ""
+    if "rootx" in v.chassis_joints:
+        chassis_joints += (
+            '<joint name="rootx" type="slide" axis="1 0 0" damping="50" '
+            f'frictionloss="{v.rootx_frictionloss}" limited="false"/>\n'
+        )
+    if "rootz" in v.chassis_joints:
+        # The vertical spring-damper of the PPO body; rest at rootz = 0.
+        chassis_joints += (
+            '<joint name="rootz" type="slide" axis="0 0 1" springdamper="0.01 10" '
+            f'frictionloss="{v.rootx_frictionloss}" limited="false"/>\n'
+        )
+    # Scale every mass (explicit masses and densities) so the total is the
+    # variant's; inertias follow from the scaled masses.
+    scale = v.total_mass / _leg_mass() if v.total_mass else 1.0
+
+    def tendon(name: str, path: str) -> str:
+        return (
+            f'<spatial name="{name}" stiffness="{k!r}" damping="{b!r}" width="0.01">\n'
+            f"{path}</spatial>\n"
+        )
+
+    tendons = (
+        tendon("T0", '<site site="M0"/><geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_3"/>'
+               '<geom geom="knee_pulley" sidesite="J1_1"/><site site="L1_1"/>\n')
+        + tendon("T1", '<site site="M1"/><geom geom="hip_pulley" sidesite="J0_1"/><site site="L0_1"/>\n')
+        + tendon("T2", '<site site="M2"/><geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_2"/>'
+                 '<geom geom="knee_pulley" sidesite="J1_0"/><site site="L1_0"/>\n')
+    )
+    muscles = "".join(
+        f'<muscle name="{t}" tendon="{t}" ctrllimited="true" ctrlrange="0 1" force="6000"/>\n'
+        for t in TENDONS
+    )
+    return f"""<mujoco model="tendon_leg_{variant}">
+<compiler angle="radian"/>
+<option timestep="{dt!r}" integrator="{integrator}" solver="Newton" iterations="50" tolerance="1e-10" gravity="0 0 -9.81"/>
+<worldbody>
+<light pos="0 -3 3" dir="0 1 -1"/>
+<geom name="floor" type="plane" pos="0 0 -0.5" size="0 0 0.05" rgba="0.8 0.8 0.8 1"/>
+<body name="chassis" pos="0 0 {v.chassis_z}">
+{chassis_joints}<geom name="chassis" type="box" size="0.5 0.3 0.25" pos="0 0 1.7" mass="{0.1 * scale!r}" rgba="0.5 0.5 0.6 0.4"/>
+<site name="M0" pos="0.4 0 1.8"/><site name="M2" pos="0.4 0 1.5"/><site name="M1" pos="-0.4 0 1.5"/>
+<body name="thigh" pos="0 0 0.5">
+<joint name="hip" type="hinge" axis="0 1 0" range="-1.0471975511965976 1.0471975511965976" damping="1" frictionloss="{v.joint_frictionloss}"/>
+<geom name="hip_pulley" type="cylinder" size="0.1 0.05" zaxis="0 1 0" mass="{0.3 * scale!r}" rgba="0.3 0.3 0.3 1"/>
+<geom name="thigh" type="capsule" size="0.045" fromto="0 0 0 0 0 -0.5" density="{1000 * scale!r}" rgba="0.8 0.5 0.3 1"/>
+<site name="J0_0" pos="-0.15 0 0.05"/><site name="J0_1" pos="0.15 0 0.05"/>
+<site name="L0_1" pos="0.05 0 -0.1"/><site name="L0_2" pos="-0.1 0 -0.25"/><site name="L0_3" pos="0 0 -0.25"/>
+<body name="shank" pos="0 0 -0.5">
+<joint name="knee" type="hinge" axis="0 1 0" range="-1.5707963267948966 0" ref="-0.7853981633974483" damping="1" frictionloss="{v.joint_frictionloss}"/>
+<geom name="knee_pulley" type="cylinder" size="0.1 0.05" zaxis="0 1 0" mass="{0.3 * scale!r}" rgba="0.3 0.3 0.3 1"/>
+<geom name="shank" type="capsule" size="0.045" fromto="0 0 0 0.34 0 -0.34" density="{1000 * scale!r}" rgba="0.8 0.5 0.3 1"/>
+<site name="J1_0" pos="-0.15 0 0"/><site name="J1_1" pos="0.15 0 0"/>
+<site name="L1_0" pos="-0.05 0 -0.1"/><site name="L1_1" pos="0.05 0 -0.1"/>
+</body>
+</body>
+</body>
+</worldbody>
+<tendon>
+{tendons}</tendon>
+<actuator>
+{muscles}</actuator>
+</mujoco>
+"""
+
+
+def make_model(
+    variant: str = "air",
+    stiffness: float = 0.0,
+    *,
+    tendon_damping: float = 100.0,
+    integrator: str = "Euler",
+    timestep: float = 0.01,
+) -> mujoco.MjModel:
+    """Build the leg.
+
+    Args:
+      variant: ``air`` (chassis fixed, the foot never reaches the floor), ``walk``
+        (chassis slides along x) or ``gantry`` (slides along x and, on a
+        spring-damper, along z; 14 kg in all).
+      stiffness: the parallel elastic element K of all three tendons, N/m.
+      tendon_damping: the parallel damper of each tendon, N·s/m.
+      integrator: MuJoCo integrator; the published runs used ``Euler``.
+        ``discrete`` stays stable at very high K.
+      timestep: physics timestep, s.
+    """
+    xml = model_xml(variant, stiffness, tendon_damping=tendon_damping,
+                    integrator=integrator, timestep=timestep)
+    return mujoco.MjModel.from_xml_string(xml)

@@ -1,0 +1,200 @@
+"""The tasks of the tendon leg, defined once for every interface.
+
+The dm_control domain, the batched TorchRL env and the gymnasium env all take their
+variant, episode length, action repeat, reset, observation and reward from here, so a
+task means the same thing whichever way it is loaded. Everything works on arrays with a
+leading simulation axis ``[N, ...]``; a single simulation is ``N = 1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from tendon_rl import targets
+from tendon_rl.envs.model import JOINTS, check_choice, check_stiffness  # noqa: F401
+
+# Physics timestep of the published runs: 100 Hz.
+PHYSICS_DT = 0.01
+
+
+@dataclass(frozen=True)
+class Task:
+    """A task: which body, how long an episode is, what is observed and rewarded."""
+
+    name: str
+    variant: str
+    time_limit: int  # control steps per episode
+    n_sub_steps: int = 1  # physics steps per control step (action repeat)
+    reset_noise: bool = False
+    description: str = ""
+
+    def target(self, rng) -> np.ndarray | None:
+        """The episode's joint-angle target, ``[time_limit, 2]``, or None if it has none."""
+        return None
+
+    def reward(self, x_before: np.ndarray, obs: dict, target_now: np.ndarray | None,
+               control_dt: float) -> np.ndarray:
+        """Reward of the step that ended in ``obs``; ``[N]``."""
+        return np.zeros(len(obs["joint_pos"]))
+
+
+@dataclass(frozen=True)
+class Tracking(Task):
+    """Follow a joint-angle target; reward is minus the squared angle error (rad^2)."""
+
+    def target(self, rng) -> np.ndarray:
+        if self.name == "cyclical":
+            return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
+        return targets.point_to_point(rng, n_levels=10, hold=self.time_limit // 10)
+
+    def reward(self, x_before, obs, target_now, control_dt):
+        return -np.sum((obs["joint_pos"] - target_now) ** 2, axis=1)
+
+
+@dataclass(frozen=True)
+class Walk(Task):
+    """A G2P locomotion attempt: reward is the chassis forward position, m."""
+
+    def reward(self, x_before, obs, target_now, control_dt):
+        return obs["chassis_pos"][:, 0].copy()
+
+
+@dataclass(frozen=True)
+class Locomotion(Task):
+    """The PPO task: reward is the chassis forward velocity, m/s, over the control step."""
+
+    def reward(self, x_before, obs, target_now, control_dt):
+        return (obs["chassis_pos"][:, 0] - x_before) / control_dt
+
+
+TASKS: dict[str, Task] = {
+    t.name: t
+    for t in (
+        Task("babble", "air", 18000,
+             description="3 min in the air for motor babbling (no reward)"),
+        Tracking("cyclical", "air", 3000,
+                 description="30 s of the 0.7 Hz cyclical joint-angle target"),
+        Tracking("p2p", "air", 3000,
+                 description="30 s of 10 random postures, each held 3 s"),
+        Walk("walk", "walk", 1290,
+             description="10 steps of 1.29 s on the slider; reward = chassis x"),
+        Locomotion("locomotion", "gantry", 1000, n_sub_steps=5, reset_noise=True,
+                   description="PPO locomotion on the gantry: 20 Hz control, 50 s, reward = forward velocity"),
+    )
+}
+
+
+def get_task(name: str) -> Task:
+    check_choice("task", name, tuple(TASKS))
+    return TASKS[name]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where the leg's and the chassis' coordinates sit in qpos/qvel of a variant's model."""
+
+    leg: np.ndarray  # qpos (= qvel) indices of hip, knee
+    chassis: np.ndarray  # indices of rootx (and rootz), possibly empty
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> "Layout":
+        leg = np.array([model.jnt_qposadr[model.joint(j).id] for j in JOINTS])
+        chassis = np.array(
+            [model.jnt_qposadr[model.joint(j).id] for j in ("rootx", "rootz")
+             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0],
+            dtype=int,
+        )
+        return cls(leg, chassis)
+
+
+def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]:
+    """Names and per-simulation shapes of the observation entries."""
+    shapes = {
+        "joint_pos": (2,),  # hip, knee angles, rad
+        "joint_vel": (2,),  # rad/s
+        "tendon_length": (3,),  # m
+        "tendon_force": (3,),  # total tension (muscle + spring + damper), N
+        "activation": (3,),  # muscle activations
+    }
+    if len(layout.chassis):
+        shapes["chassis_pos"] = (len(layout.chassis),)  # rootx (, rootz), m
+        shapes["chassis_vel"] = (len(layout.chassis),)
+    if isinstance(task, Tracking):
+        shapes["target"] = (2,)  # the posture wanted after the next step
+    return shapes
+
+
+def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_force,
+            stiffness, lengthspring, damping) -> dict[str, np.ndarray]:
+    """Named observation entries of N simulations from their MuJoCo state (no target).
+
+    ``stiffness``, ``lengthspring`` (rest length) and ``damping`` are per tendon,
+    ``[N, 3]`` or ``[3]``. A muscle pulls with ``-actuator_force``; the parallel
+    spring adds ``K (L - L0)`` and the damper ``b dL/dt``.
+    """
+    tension = -actuator_force + stiffness * (ten_length - lengthspring) + damping * ten_velocity
+    obs = {
+        "joint_pos": qpos[:, layout.leg],
+        "joint_vel": qvel[:, layout.leg],
+        "tendon_length": np.array(ten_length),
+        "tendon_force": tension,
+        "activation": np.array(act),
+    }
+    if len(layout.chassis):
+        obs["chassis_pos"] = qpos[:, layout.chassis]
+        obs["chassis_vel"] = qvel[:, layout.chassis]
+    return obs
+
+
+def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, np.ndarray]:
+    """qpos, qvel at the start of an episode: the initial pose, at rest, or noised.
+
+    The locomotion reset is qpos0 + U(-0.1, 0.1) per coordinate and qvel ~ 0.1 N(0, 1).
+    ``rng`` is a numpy Generator or RandomState.
+    """
+    qpos = model.qpos0.copy()
+    qvel = np.zeros(model.nv)
+    if task.reset_noise:
+        qpos += rng.uniform(-0.1, 0.1, size=model.nq)
+        qvel += 0.1 * rng.standard_normal(size=model.nv)
+    return qpos, qvel
+
+
+def check_action(action: np.ndarray, n_actuators: int = 3) -> np.ndarray:
+    """Actions as float64 ``[N, 3]``; NaN or Inf is an error.
+
+    Values outside [0, 1] are clipped to the muscles' control range, as the
+    published runs did (MuJoCo's ``ctrllimited``).
+    """
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape[-1] != n_actuators:
+        raise ValueError(f"action must have {n_actuators} muscle activations in its last axis; got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError("action contains NaN or Inf; activations must be finite numbers in [0, 1]")
+    return a
+
+
+def warning_count(warnings: np.ndarray) -> np.ndarray:
+    """Total MuJoCo warnings per simulation from ``[N, mjNWARNING, 2]`` counters."""
+    return np.einsum("iw->i", warnings[..., 1])
+
+
+# A leg joint past +-pi has folded through itself: no real leg gets there. The
+# published sweep (K <= 20000, Euler) stays within +-2.11 rad while babbling; K = 1e6
+# with Euler chatters past it at its first step without MuJoCo raising a warning.
+LEG_ANGLE_LIMIT = np.pi
+
+
+def diverged(layout: Layout, qpos: np.ndarray, qvel: np.ndarray, warnings_rose: np.ndarray) -> np.ndarray:
+    """Which of N simulations diverged in the last step, ``[N]`` bool.
+
+    A simulation has diverged when MuJoCo warned (it then resets the state itself), its
+    state is not finite, or a leg joint is past :data:`LEG_ANGLE_LIMIT`.
+    """
+    # max propagates NaN, and NaN <= limit is False: a non-finite angle counts as folded.
+    folded = ~(np.abs(qpos[:, layout.leg]).max(axis=1) <= LEG_ANGLE_LIMIT)
+    finite = np.isfinite(qpos.sum(axis=1) + qvel.sum(axis=1))
+    return np.asarray(warnings_rose, bool) | folded | ~finite

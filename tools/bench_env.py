@@ -1,0 +1,79 @@
+"""Env steps per second of tendon_rl's batched TorchRL env against raw mujoco.batch.
+
+For N simulations in {1, 64, 256} at the published 100 Hz control (the ``babble``
+task on the ``air`` body, K = 5000 N/m), random activations every step:
+
+- env: ``make_env(...).rollout(T)`` with TorchRL's random policy (the whole TorchRL
+  path: specs, TensorDicts, done handling, stacking the trajectory);
+- raw: ``mujoco.batch.Batch`` of the same model and size, stepped in a Python loop
+  with numpy random controls, nothing else.
+
+Both run in this process, in adjacent pairs, several times; each pair gives a ratio
+env / raw, and the median ratio is reported (these machines are noisy: a pair shares
+whatever load the machine had then). Prints one line per N and, last,
+``ratio@256: X``.
+
+    python tools/bench_env.py [--repeats 5] [--samples 40000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "disable")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from mujoco import batch as mjbatch  # noqa: E402
+
+from tendon_rl.envs import make_env, make_model  # noqa: E402
+
+TASK, VARIANT, K = "babble", "air", 5000.0
+
+
+def env_rate(n: int, steps: int) -> float:
+    env = make_env(TASK, stiffness=K, num_envs=n, seed=0)
+    env.rollout(10, break_when_any_done=False)
+    t = time.perf_counter()
+    env.rollout(steps, break_when_any_done=False)
+    return n * steps / (time.perf_counter() - t)
+
+
+def raw_rate(n: int, steps: int, nthread: int) -> float:
+    sim = mjbatch.Batch(make_model(VARIANT, K), n, nthread=nthread)
+    ctrl = sim.bind("ctrl")
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        ctrl[:] = rng.random((n, 3))
+        sim.step()
+    t = time.perf_counter()
+    for _ in range(steps):
+        ctrl[:] = rng.random((n, 3))
+        sim.step()
+    return n * steps / (time.perf_counter() - t)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--samples", type=int, default=40000, help="simulation steps per measurement and N")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    cpus = os.cpu_count() or 1
+    print(f"tendon_rl env vs raw mujoco.batch: task={TASK}, K={K:g}, 100 Hz, {cpus} CPUs, median of {args.repeats} pairs")
+    ratio = {}
+    for n in (1, 64, 256):
+        steps = max(100, args.samples // n)
+        pairs = np.array([(env_rate(n, steps), raw_rate(n, steps, nthread=min(n, cpus)))
+                          for _ in range(args.repeats)])
+        env, raw = np.median(pairs, axis=0)
+        ratio[n] = float(np.median(pairs[:, 0] / pairs[:, 1]))
+        print(f"N={n:4d}  env {env:10.0f} steps/s   raw {raw:10.0f} steps/s   "
+              f"ratio {ratio[n]:.3f} (pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
+    print(f"ratio@256: {ratio[256]:.3f}")
+
+
+if __name__ == "__main__":
+    main()
