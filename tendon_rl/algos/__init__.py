@@ -1,0 +1,6 @@
+"""Algorithms, registered by name (see :mod:`tendon_rl.algos.registry`)."""
+
+from tendon_rl.algos import random_activation  # noqa: F401  (registers algo=random)
+from tendon_rl.algos.registry import load_plugins, names, register
+
+__all__ = ["load_plugins", "names", "register"]

@@ -1,0 +1,81 @@
+"""``algo=random``: babble random activations on a task, and measure what happens.
+
+The policy is :class:`~tendon_rl.algos.babbling.BabblingPolicy`; a TorchRL ``Collector``
+drives it on the batched env. A baseline for any task, and the quickest check that a
+task, a stiffness and the machinery work.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from torchrl.collectors import Collector
+from torchrl.envs import InitTracker, TransformedEnv
+from tqdm import tqdm
+
+from tendon_rl.algos.babbling import P_JUMP, BabblingPolicy
+from tendon_rl.algos.registry import register
+from tendon_rl.config import ConfigError
+from tendon_rl.envs import make_env
+from tendon_rl.envs.tasks import get_task
+
+
+@dataclass
+class RandomConfig:
+    """Random piecewise-constant activations (motor babbling)."""
+
+    p_jump: float = P_JUMP  # probability per control step that a muscle's level jumps
+    chunk: int = 100  # control steps per simulation in one collected batch
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    if not 0.0 <= cfg.algo.p_jump <= 1.0:
+        raise ConfigError(f"algo.p_jump must be in [0, 1]; got {cfg.algo.p_jump!r}")
+    if cfg.algo.chunk < 1:
+        raise ConfigError(f"algo.chunk must be an integer >= 1; got {cfg.algo.chunk!r}")
+    task = get_task(cfg.task)
+    steps = cfg.steps or task.time_limit
+    n = cfg.num_envs
+    env = TransformedEnv(
+        make_env(cfg.task, stiffness=cfg.stiffness, num_envs=n, seed=cfg.seed, **cfg.model),
+        InitTracker())
+    policy = BabblingPolicy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
+    chunk = min(cfg.algo.chunk, steps)
+    collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,
+                          auto_register_policy_transforms=False)
+    running = np.zeros(n)
+    returns, diverged, total_reward, frames = [], 0, 0.0, 0
+    start = time.perf_counter()
+    with tqdm(total=n * steps, unit="step", desc=f"random on {cfg.task}", leave=False) as bar:
+        for batch in collector:
+            # Collected frames beyond the asked steps (a last partial chunk) are dropped.
+            take = min(chunk, steps - frames // n)
+            reward = batch["next", "reward"][:, :take, 0].numpy().astype(np.float64)
+            done = batch["next", "done"][:, :take, 0].numpy()
+            diverged += int(batch["next", "diverged"][:, :take, 0].numpy()[done].sum())
+            total_reward += reward.sum()
+            for t in range(take):
+                running += reward[:, t]
+                for i in np.flatnonzero(done[:, t]):
+                    returns.append(running[i])
+                    running[i] = 0.0
+            frames += n * take
+            bar.update(n * take)
+    collector.shutdown()
+    elapsed = time.perf_counter() - start
+    return {
+        "episodes": len(returns),
+        "episode_return_mean": float(np.mean(returns)) if returns else None,
+        "mean_reward": total_reward / frames,
+        "diverged_episodes": diverged,
+        "steps": frames,
+        "steps_per_second": frames / elapsed,
+    }
+
+
+register("random", RandomConfig, run)

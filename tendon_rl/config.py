@@ -1,0 +1,85 @@
+"""Typed configuration of a run, registered in Hydra's ConfigStore.
+
+Every field is typed and documented, so ``stiffness=abc`` or a misspelt key is an error
+at composition; :func:`validate` then checks the values (``stiffness=-1``) before any
+work starts, with a message naming the field and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig
+
+from tendon_rl.envs.model import INTEGRATORS, check_stiffness
+from tendon_rl.envs.tasks import TASKS
+
+
+class ConfigError(ValueError):
+    """A config value that is not allowed; the message names the field."""
+
+
+@dataclass
+class ModelConfig:
+    """Physical and numerical options of the leg (published values by default)."""
+
+    tendon_damping: float = 100.0  # parallel damper of each tendon, N·s/m
+    integrator: str = "Euler"  # MuJoCo integrator: Euler (published), implicit, implicitfast, RK4, discrete
+    timestep: float = 0.01  # physics timestep, s
+
+
+@dataclass
+class WandbConfig:
+    """Metrics to Weights & Biases; never needs a network unless mode=online."""
+
+    mode: str = "disabled"  # disabled | offline | online
+    project: str = "tendon_rl"
+
+
+@dataclass
+class TrainConfig:
+    """One run of an algorithm on one task of the leg."""
+
+    task: str = "babble"  # babble | cyclical | p2p | walk | locomotion
+    stiffness: float = 0.0  # parallel tendon stiffness K, N/m (>= 0)
+    seed: int = 0  # seeds every random stream of the run
+    num_envs: int = 1  # simulations stepped together in one batch
+    steps: int | None = None  # control steps per simulation; None: one episode of the task
+    model: ModelConfig = field(default_factory=ModelConfig)
+    wandb: WandbConfig = field(default_factory=WandbConfig)
+    algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
+
+
+def _choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ConfigError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+
+
+def _at_least(name: str, value, low: int) -> None:
+    if value is None or isinstance(value, bool) or int(value) != value or value < low:
+        raise ConfigError(f"{name} must be an integer >= {low}; got {value!r}")
+
+
+def validate(cfg: DictConfig) -> None:
+    """Raise :class:`ConfigError` naming the first field whose value is not allowed."""
+    _choice("task", cfg.task, tuple(TASKS))
+    try:
+        check_stiffness(cfg.stiffness)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    _at_least("num_envs", cfg.num_envs, 1)
+    _at_least("seed", cfg.seed, 0)
+    if cfg.steps is not None:
+        _at_least("steps", cfg.steps, 1)
+    _choice("model.integrator", cfg.model.integrator, INTEGRATORS)
+    if not (math.isfinite(cfg.model.timestep) and cfg.model.timestep > 0):
+        raise ConfigError(f"model.timestep must be a finite number > 0 (s); got {cfg.model.timestep!r}")
+    if not (math.isfinite(cfg.model.tendon_damping) and cfg.model.tendon_damping >= 0):
+        raise ConfigError(f"model.tendon_damping must be a finite number >= 0 (N·s/m); got {cfg.model.tendon_damping!r}")
+    _choice("wandb.mode", cfg.wandb.mode, ("disabled", "offline", "online"))
+
+
+ConfigStore.instance().store(name="train_schema", node=TrainConfig)

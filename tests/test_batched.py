@@ -1,0 +1,170 @@
+"""The batched TorchRL env: specs, named observations, stiffness per simulation,
+divergence inside a batch, episode limits, seeding and bad input."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from tendon_rl.algos.babbling import babbling_signal
+from tendon_rl import targets
+from tendon_rl.envs import make_env
+from tendon_rl.envs.tasks import TASKS
+
+
+def run(env, actions):
+    """Step ``env`` through ``actions`` [T, N, 3] without resets; stacked ``next`` tds."""
+    td = env.reset()
+    out = []
+    for a in actions:
+        td["action"] = torch.as_tensor(a, dtype=torch.float32)
+        td = env.step(td)
+        out.append(td["next"].clone())
+        td = td["next"]
+    return torch.stack(out, dim=1)
+
+
+@pytest.mark.parametrize("n", [1, 64])
+@pytest.mark.parametrize("task", ["locomotion", "cyclical"])
+def test_check_env_specs(task, n):
+    check_env_specs(make_env(task, stiffness=5000, num_envs=n, seed=0))
+
+
+@pytest.mark.parametrize("task, keys", [
+    ("babble", {"joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation"}),
+    ("cyclical", {"joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation", "target"}),
+    ("walk", {"joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation", "chassis_pos", "chassis_vel"}),
+])
+def test_named_observations(task, keys):
+    env = make_env(task, num_envs=2)
+    assert set(env.observation_spec.keys()) == keys | {"diverged"}
+    td = env.rollout(5)
+    assert td["next", "tendon_length"].shape == (2, 5, 3)
+
+
+def test_locomotion_observes_the_published_qpos_and_qvel():
+    env = make_env("locomotion", num_envs=3, seed=0)
+    td = env.reset()
+    qpos = np.concatenate([td["chassis_pos"].numpy(), td["joint_pos"].numpy()], axis=1)
+    qvel = np.concatenate([td["chassis_vel"].numpy(), td["joint_vel"].numpy()], axis=1)
+    np.testing.assert_allclose(qpos, env.sim.bind("qpos"), atol=1e-6)
+    np.testing.assert_allclose(qvel, env.sim.bind("qvel"), atol=1e-6)
+    # Reset noise: qpos0 + U(-0.1, 0.1), qvel ~ 0.1 N(0, 1), different per simulation.
+    dev = qpos - env.model.qpos0
+    assert (np.abs(dev) <= 0.1).all() and np.abs(dev).max() > 0.01
+    assert not np.allclose(qpos[0], qpos[1])
+    assert 0.0 < np.abs(qvel).max() < 1.0
+
+
+def test_tendon_force_is_muscle_plus_spring_plus_damper():
+    k = 7000.0
+    env = make_env("babble", stiffness=k, num_envs=1)
+    td = run(env, np.full((50, 1, 3), 0.5))[:, -1]
+    af = env.sim.bind("actuator_force")[0]
+    L, Ldot = td["tendon_length"].numpy()[0], env.sim.bind("ten_velocity")[0]
+    L0 = env.model.tendon_lengthspring[:, 0]
+    np.testing.assert_allclose(td["tendon_force"].numpy()[0], -af + k * (L - L0) + 100 * Ldot, rtol=1e-5, atol=1e-3)
+    assert (td["activation"].numpy() > 0.4).all()  # activations follow the 0.5 command
+
+
+def test_stiffness_per_simulation_matches_a_run_alone():
+    ks = [0.0, 2000.0, 20000.0]
+    actions = babbling_signal(np.random.default_rng(0), 200)[:, None].repeat(3, axis=1)
+    together = run(make_env("cyclical", stiffness=ks, num_envs=3), actions)
+    for i, k in enumerate(ks):
+        alone = run(make_env("cyclical", stiffness=k, num_envs=1), actions[:, i:i + 1])
+        torch.testing.assert_close(together["joint_pos"][i], alone["joint_pos"][0], rtol=0, atol=0)
+    assert (together["joint_pos"][0] - together["joint_pos"][2]).abs().max() > 0.05
+
+
+def test_set_stiffness_at_runtime_equals_constructing_with_it():
+    actions = babbling_signal(np.random.default_rng(3), 200)[:, None]
+    env = make_env("babble", stiffness=0.0)
+    env.set_stiffness(10000.0)
+    torch.testing.assert_close(run(env, actions)["joint_pos"],
+                               run(make_env("babble", stiffness=10000.0), actions)["joint_pos"], rtol=0, atol=0)
+    np.testing.assert_array_equal(env.stiffness, [10000.0])
+
+
+def test_a_diverging_simulation_ends_flagged_and_the_others_go_on():
+    """K = 1e6 with the published Euler integrator diverges; its batch neighbours don't notice."""
+    env = make_env("cyclical", stiffness=[7000.0, 1e6, 2000.0], num_envs=3)
+    actions = babbling_signal(np.random.default_rng(0), 300)[:, None].repeat(3, axis=1)
+    td = run(env, actions)
+    div = td["diverged"][..., 0]
+    assert div[1].all() and td["terminated"][1, 0, 0] and td["reward"][1].abs().max() == 0
+    assert not div[[0, 2]].any() and not td["done"][[0, 2]].any()
+    for key in td.keys():
+        if td[key].is_floating_point():
+            assert torch.isfinite(td[key]).all(), key
+    # The neighbours' trajectories are those of a batch without the diverging one.
+    alone = run(make_env("cyclical", stiffness=[7000.0, 2000.0], num_envs=2), actions[:, [0, 2]])
+    torch.testing.assert_close(td["joint_pos"][[0, 2]], alone["joint_pos"], rtol=0, atol=0)
+
+
+def test_discrete_integrator_stays_stable_at_high_stiffness():
+    env = make_env("cyclical", stiffness=1e6, num_envs=1, integrator="discrete")
+    td = run(env, babbling_signal(np.random.default_rng(0), 200)[:, None])
+    assert not td["diverged"].any()
+
+
+def test_episodes_truncate_at_the_task_time_limit():
+    env = make_env("locomotion", num_envs=2, seed=0)
+    td = env.rollout(TASKS["locomotion"].time_limit + 5, break_when_any_done=False)
+    truncated = td["next", "truncated"][..., 0]
+    assert truncated.sum(1).tolist() == [1, 1]
+    assert truncated[:, TASKS["locomotion"].time_limit - 1].all()
+    assert not td["next", "terminated"].any()
+
+
+def test_locomotion_reward_is_forward_velocity():
+    env = make_env("locomotion", num_envs=2, seed=1)
+    td = env.rollout(40)
+    x = torch.cat([td["chassis_pos"][:, :1, 0], td["next", "chassis_pos"][:, :, 0]], dim=1)
+    torch.testing.assert_close(td["next", "reward"][..., 0], (x[:, 1:] - x[:, :-1]) / 0.05, rtol=1e-4, atol=1e-4)
+
+
+def test_tracking_reward_and_target():
+    env = make_env("cyclical", num_envs=1)
+    td = env.rollout(30)
+    target = torch.as_tensor(targets.cyclical(30), dtype=torch.float32)
+    torch.testing.assert_close(td["target"][0], target)  # the target of the coming step
+    err = ((td["next", "joint_pos"][0] - target) ** 2).sum(-1)
+    torch.testing.assert_close(td["next", "reward"][0, :, 0], -err)
+
+
+def test_seeds_make_runs_reproducible_and_distinct():
+    a = make_env("p2p", num_envs=4, seed=3).rollout(3)["target"]
+    b = make_env("p2p", num_envs=4, seed=3).rollout(3)["target"]
+    c = make_env("p2p", num_envs=4, seed=4).rollout(3)["target"]
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert not torch.equal(a, c)
+    assert len({tuple(x.tolist()) for x in a[:, 0]}) == 4  # each simulation its own stream
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"task": "swim"}, "task must be one of babble, cyclical, p2p, walk, locomotion"),
+    ({"task": "babble", "num_envs": 0}, "num_envs must be an integer >= 1"),
+    ({"task": "babble", "stiffness": -5}, "stiffness must be a finite number >= 0"),
+    ({"task": "babble", "stiffness": float("inf")}, "stiffness must be a finite number >= 0"),
+    ({"task": "babble", "stiffness": [1.0, 2.0], "num_envs": 3}, "stiffness must be a number or a list of num_envs=3"),
+    ({"task": "babble", "stiffness": [1.0, float("nan")], "num_envs": 2}, "stiffness must be a finite number >= 0"),
+])
+def test_bad_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        make_env(**kwargs)
+
+
+def test_nan_action_is_an_error():
+    env = make_env("babble", num_envs=2)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.5, 0.5, 0.5], [0.5, float("nan"), 0.5]])
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(td)
+
+
+def test_out_of_range_actions_are_clipped_to_the_control_range():
+    a, b = make_env("babble"), make_env("babble")
+    ta = run(a, np.full((20, 1, 3), 1.7))
+    tb = run(b, np.full((20, 1, 3), 1.0))
+    torch.testing.assert_close(ta["joint_pos"], tb["joint_pos"], rtol=0, atol=0)

@@ -1,0 +1,193 @@
+"""The compiled leg against the numbers of the model spec (shared/spec/tendon_leg_model.md)."""
+
+import itertools
+
+import mujoco
+import numpy as np
+import pytest
+from mujoco import batch as mjbatch
+
+from tendon_rl.algos.babbling import babbling_signal
+from tendon_rl.envs.model import PUBLISHED_STIFFNESS, make_model
+
+
+def body(m, name):
+    return m.body(name)
+
+
+@pytest.fixture(scope="module")
+def air():
+    return make_model("air")
+
+
+def test_masses_inertias_and_coms(air):
+    np.testing.assert_allclose([air.body("chassis").mass[0], air.body("thigh").mass[0], air.body("shank").mass[0]],
+                               [0.1, 3.8626, 3.7406], atol=1e-4)
+    assert air.body_mass.sum() == pytest.approx(7.703, abs=1e-3)
+    np.testing.assert_allclose(air.body("thigh").inertia, [0.11406, 0.11356, 0.00453], atol=1e-5)
+    np.testing.assert_allclose(air.body("thigh").ipos, [0, 0, -0.23058], atol=1e-5)
+    np.testing.assert_allclose(air.body("shank").inertia, [0.1034, 0.1029, 0.00441], atol=1e-4)
+    np.testing.assert_allclose(air.body("shank").ipos, [0.15637, 0, -0.15637], atol=1e-5)
+
+
+def test_gantry_is_scaled_to_14_kg():
+    m = make_model("gantry")
+    assert m.body_mass.sum() == pytest.approx(14.0, abs=1e-9)
+    np.testing.assert_allclose([m.body("chassis").mass[0], m.body("thigh").mass[0], m.body("shank").mass[0]],
+                               [0.18174, 7.01994, 6.79832], atol=1e-5)
+
+
+def test_joints(air):
+    hip, knee = air.joint("hip"), air.joint("knee")
+    np.testing.assert_allclose(hip.range, [-1.0472, 1.0472], atol=1e-4)
+    np.testing.assert_allclose(knee.range, [-1.5708, 0.0], atol=1e-4)
+    np.testing.assert_allclose(air.qpos0, [0.0, -0.7854], atol=1e-4)  # knee ref = -45 deg
+    np.testing.assert_array_equal(air.dof_damping, [1, 1])
+    np.testing.assert_array_equal(air.dof_frictionloss, [30, 30])
+    np.testing.assert_array_equal(air.dof_armature, [0, 0])
+    np.testing.assert_array_equal(air.jnt_axis, [[0, 1, 0], [0, 1, 0]])
+
+
+@pytest.mark.parametrize("variant, joints, z, frictionloss", [
+    ("air", ["hip", "knee"], 0.10, [30, 30]),
+    ("walk", ["rootx", "hip", "knee"], -0.05, [10, 30, 30]),
+    ("gantry", ["rootx", "rootz", "hip", "knee"], -0.20, [5, 5, 3, 3]),
+])
+def test_variants(variant, joints, z, frictionloss):
+    m = make_model(variant)
+    assert [m.joint(i).name for i in range(m.njnt)] == joints  # qpos order
+    assert m.body("chassis").pos[2] == pytest.approx(z)
+    np.testing.assert_array_equal(m.dof_frictionloss, frictionloss)
+    if "rootx" in joints:
+        assert m.dof_damping[0] == 50 and not m.jnt_limited[0]
+    if variant == "gantry":
+        rootz = m.joint("rootz").id
+        assert m.jnt_stiffness[rootz] == pytest.approx(1112.18, abs=0.01)
+        assert m.dof_damping[1] == pytest.approx(2224.37, abs=0.01)
+        assert m.qpos_spring[1] == 0.0 and not m.jnt_limited[rootz]
+
+
+def test_options(air):
+    assert air.opt.timestep == 0.01
+    assert air.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert air.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+    assert air.opt.iterations == 50 and air.opt.tolerance == 1e-10
+    np.testing.assert_array_equal(air.opt.gravity, [0, 0, -9.81])
+    assert air.geom("floor").pos[2] == -0.5
+    np.testing.assert_array_equal(air.geom_friction[air.geom("floor").id], [1, 0.005, 0.0001])
+    m = make_model("air", integrator="discrete", timestep=0.005)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_DISCRETE and m.opt.timestep == 0.005
+
+
+def test_muscles(air):
+    assert air.nu == 3
+    np.testing.assert_allclose(air.actuator_gainprm[:, :9],
+                               np.tile([0.75, 1.05, 6000, 200, 0.5, 1.6, 1.5, 1.3, 1.2], (3, 1)))
+    np.testing.assert_allclose(air.actuator_dynprm[:, :2], np.tile([0.01, 0.04], (3, 1)))
+    np.testing.assert_array_equal(air.actuator_ctrlrange, np.tile([0, 1], (3, 1)))
+    assert air.actuator_ctrllimited.all()
+    np.testing.assert_allclose(air.actuator_lengthrange,
+                               [[1.8586, 2.2319], [1.1293, 1.3388], [1.5192, 1.9175]], atol=2e-4)
+
+
+def tendon_state(m, d, q):
+    d.qpos[:] = q
+    mujoco.mj_fwdPosition(m, d)
+    J = np.zeros((m.ntendon, m.nv))
+    mujoco.mju_sparse2dense(J, d.ten_J, m.ten_J_rownnz, m.ten_J_rowadr, m.ten_J_colind)
+    return d.ten_length.copy(), J
+
+
+def test_tendon_lengths_and_moment_arms_at_check_poses(air):
+    d = mujoco.MjData(air)
+    L, J = tendon_state(air, d, air.qpos0)
+    np.testing.assert_allclose(L, [2.04859, 1.23408, 1.73408], atol=1e-5)
+    np.testing.assert_allclose(J, [[-0.1, 0.1], [0.1, 0.0], [-0.1, -0.1]], atol=1e-6)
+    L, _ = tendon_state(air, d, [0.0, 0.0])
+    np.testing.assert_allclose(L, [2.12713, 1.23408, 1.65515], atol=1e-5)
+
+
+def test_rest_length_is_the_straight_leg_for_every_stiffness():
+    for k in (0.0, 7000.0):
+        m = make_model("air", k)
+        np.testing.assert_allclose(m.tendon_lengthspring, np.tile([[2.12713], [1.23408], [1.65515]], (1, 2)),
+                                   atol=1e-5)
+        np.testing.assert_array_equal(m.tendon_stiffness, [k, k, k])
+        np.testing.assert_array_equal(m.tendon_damping, [100, 100, 100])
+
+
+def test_tendons_wrap_the_right_side_over_the_whole_joint_box(air):
+    """Over a grid of the joint box: the extremes of each tendon's length are the spec's
+    compiled muscle length ranges; moment arms keep the spec's signs, never fall below the
+    pulley radius (a tendon on the wrong side of a pulley would), and match dL/dq."""
+    d = mujoco.MjData(air)
+    grid = list(itertools.product(np.linspace(-1.0472, 1.0472, 13), np.linspace(-1.5708, 0.0, 13)))
+    lengths, arms = zip(*(tendon_state(air, d, q) for q in grid))
+    lengths, arms = np.array(lengths), np.array(arms)
+    np.testing.assert_allclose(np.stack([lengths.min(0), lengths.max(0)], 1),
+                               [[1.8586, 2.2319], [1.1293, 1.3388], [1.5192, 1.9175]], atol=2e-4)
+    sign = np.array([[-1, 1], [1, 0], [-1, -1]])
+    assert (np.sign(np.round(arms, 9)) == sign).all()
+    assert (np.abs(arms)[:, sign != 0] >= 0.1 - 1e-9).all()
+    assert (np.abs(arms)[:, sign != 0] <= 0.21).all()
+    e = 1e-6
+    for q, J in zip(grid[::7], arms[::7]):
+        fd = np.stack([(tendon_state(air, d, np.add(q, dq))[0] - tendon_state(air, d, np.subtract(q, dq))[0]) / (2 * e)
+                       for dq in ([e, 0], [0, e])], axis=1)
+        np.testing.assert_allclose(J, fd, atol=1e-7)
+
+
+def babble(m, ctrl, model_edit=None):
+    if model_edit:
+        model_edit(m)
+    d = mujoco.MjData(m)
+    out = []
+    for u in ctrl:
+        d.ctrl[:] = u
+        mujoco.mj_step(m, d)
+        out.append(np.concatenate([d.qpos, d.qvel, d.act]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("variant, integrator", [("air", "Euler"), ("walk", "Euler"), ("gantry", "Euler"),
+                                                  ("air", "implicitfast"), ("air", "discrete")])
+def test_runtime_stiffness_equals_compiled_stiffness(variant, integrator):
+    ctrl = babbling_signal(np.random.default_rng(0), 600)
+    for k in (2000.0, 20000.0):
+        compiled = babble(make_model(variant, k, integrator=integrator), ctrl)
+        runtime = babble(make_model(variant, 0.0, integrator=integrator), ctrl,
+                         lambda m: m.tendon_stiffness.__setitem__(slice(None), k))
+        np.testing.assert_array_equal(compiled, runtime)
+
+
+def test_one_batch_holds_a_stiffness_sweep():
+    """Per-simulation stiffness in one mujoco.batch gives each simulation's own trajectory."""
+    ks = PUBLISHED_STIFFNESS[::2]
+    ctrl = babbling_signal(np.random.default_rng(1), 300)
+    sim = mjbatch.Batch(make_model("air"), len(ks), nthread=2)
+    sim.expand("tendon_stiffness")[:] = np.array(ks)[:, None]
+    qpos = sim.bind("qpos")
+    got = []
+    for u in ctrl:
+        sim.bind("ctrl")[:] = u
+        sim.step()
+        got.append(qpos.copy())
+    got = np.array(got)
+    for i, k in enumerate(ks):
+        np.testing.assert_array_equal(got[:, i], babble(make_model("air", k), ctrl)[:, :2])
+    assert np.abs(got[:, 0] - got[:, -1]).max() > 0.1  # stiffness really changes the motion
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"stiffness": -1}, "stiffness must be a finite number >= 0"),
+    ({"stiffness": float("nan")}, "stiffness must be a finite number >= 0"),
+    ({"stiffness": float("inf")}, "stiffness must be a finite number >= 0"),
+    ({"stiffness": "abc"}, "stiffness must be a finite number >= 0"),
+    ({"variant": "moon"}, "variant must be one of air, walk, gantry"),
+    ({"integrator": "rk5"}, "integrator must be one of Euler"),
+    ({"timestep": 0}, "timestep must be a finite number > 0"),
+    ({"tendon_damping": -3}, "tendon_damping must be a finite number >= 0"),
+])
+def test_bad_model_parameters(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        make_model(**kwargs)

@@ -1,0 +1,110 @@
+"""The command line: a real Hydra composition and real runs, as a user types them."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from tendon_rl import algos
+from tendon_rl.config import ConfigError, validate
+from tendon_rl.train import CONFIG_DIR, run
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def config(*overrides):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("train", overrides=list(overrides))
+
+
+def cli(tmp_path, *args):
+    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
+    return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={tmp_path}", *args],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+def test_composition_defaults_and_overrides():
+    cfg = config("task=cyclical", "stiffness=5000", "seed=3", "model.integrator=discrete")
+    assert (cfg.task, cfg.stiffness, cfg.seed, cfg.model.integrator) == ("cyclical", 5000.0, 3, "discrete")
+    assert algos.registry.of(cfg).name == "random"
+    assert cfg.algo.p_jump == 0.01 and cfg.wandb.mode == "disabled"
+
+
+@pytest.mark.parametrize("override, message", [
+    ("stiffness=abc", "stiffness=abc"),
+    ("stifness=5", "stifness"),
+    ("algo=nope", "Available options in 'algo'"),
+    ("num_envs=1.5", "num_envs"),
+])
+def test_composition_errors(override, message):
+    with pytest.raises(Exception) as e:
+        config(override)
+    text = str(e.value) + str(e.value.__cause__)
+    assert message in text
+
+
+@pytest.mark.parametrize("override, message", [
+    ("stiffness=-1", "stiffness must be a finite number >= 0 (N/m); got -1.0"),
+    ("stiffness=inf", "stiffness must be a finite number >= 0"),
+    ("task=swim", "task must be one of babble, cyclical, p2p, walk, locomotion; got 'swim'"),
+    ("num_envs=0", "num_envs must be an integer >= 1; got 0"),
+    ("steps=0", "steps must be an integer >= 1; got 0"),
+    ("model.timestep=0", "model.timestep must be a finite number > 0"),
+    ("wandb.mode=cloud", "wandb.mode must be one of disabled, offline, online"),
+])
+def test_validation_names_the_field(override, message):
+    with pytest.raises(ConfigError) as e:
+        validate(config(override))
+    assert message in str(e.value)
+
+
+def test_run_writes_metrics_and_resolved_config(tmp_path):
+    cfg = config("task=walk", "stiffness=4000", "num_envs=2", "steps=150", "seed=1")
+    record = run(cfg, tmp_path)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics == record
+    assert (metrics["algo"], metrics["task"], metrics["stiffness"], metrics["steps"]) == ("random", "walk", 4000.0, 300)
+    assert metrics["episodes"] == 0 and metrics["episode_return_mean"] is None  # 150 < 1290 steps
+    saved = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    assert saved["stiffness"] == 4000.0 and saved["algo"]["p_jump"] == 0.01
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_same_seed_same_numbers(tmp_path):
+    a = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "a")
+    b = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "b")
+    c = run(config("task=p2p", "steps=200", "seed=6", "num_envs=2"), tmp_path / "c")
+    drop = lambda r: {k: v for k, v in r.items() if k != "steps_per_second"}  # noqa: E731
+    assert drop(a) == drop(b)
+    assert a["mean_reward"] != c["mean_reward"]
+
+
+def test_cli_runs_a_task_and_prints_one_line(tmp_path):
+    p = cli(tmp_path, "task=cyclical", "stiffness=5000", "seed=0")
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.strip().splitlines()
+    assert len(lines) == 1 and "task=cyclical" in lines[0] and "episodes=1" in lines[0]
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["steps"] == 3000 and metrics["episodes"] == 1 and metrics["diverged_episodes"] == 0
+    assert metrics["episode_return_mean"] < 0  # minus the squared tracking error
+    assert OmegaConf.load(tmp_path / "config.yaml").task == "cyclical"
+
+
+def test_cli_bad_value_is_one_line_naming_the_field(tmp_path):
+    p = cli(tmp_path, "stiffness=-1")
+    assert p.returncode == 2
+    assert p.stderr.strip() == "tendon_rl.train: error: stiffness must be a finite number >= 0 (N/m); got -1.0"
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_cli_unknown_algo_lists_the_available_ones(tmp_path):
+    p = cli(tmp_path, "algo=nope")
+    assert p.returncode != 0
+    assert "Could not find 'algo/nope'" in p.stderr and "Available options in 'algo'" in p.stderr
+    assert "\trandom" in p.stderr
