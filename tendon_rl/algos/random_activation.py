@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import torch
 from omegaconf import DictConfig
 from torchrl.collectors import Collector
 from torchrl.envs import InitTracker, TransformedEnv
@@ -45,7 +44,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         make_env(cfg.task, stiffness=cfg.stiffness, num_envs=n, seed=cfg.seed, **cfg.model),
         InitTracker())
     policy = BabblingPolicy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
-    chunk = min(cfg.algo.chunk, steps)
+    # The largest chunk that divides the run, so the collector gathers exactly n * steps.
+    chunk = max(d for d in range(1, min(cfg.algo.chunk, steps) + 1) if steps % d == 0)
     collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,
                           auto_register_policy_transforms=False)
     running = np.zeros(n)
@@ -53,19 +53,17 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     start = time.perf_counter()
     with tqdm(total=n * steps, unit="step", desc=f"random on {cfg.task}", leave=False) as bar:
         for batch in collector:
-            # Collected frames beyond the asked steps (a last partial chunk) are dropped.
-            take = min(chunk, steps - frames // n)
-            reward = batch["next", "reward"][:, :take, 0].numpy().astype(np.float64)
-            done = batch["next", "done"][:, :take, 0].numpy()
-            diverged += int(batch["next", "diverged"][:, :take, 0].numpy()[done].sum())
+            reward = batch["next", "reward"][..., 0].numpy().astype(np.float64)
+            done = batch["next", "done"][..., 0].numpy()
+            diverged += int(batch["next", "diverged"][..., 0].numpy()[done].sum())
             total_reward += reward.sum()
-            for t in range(take):
+            for t in range(chunk):
                 running += reward[:, t]
                 for i in np.flatnonzero(done[:, t]):
                     returns.append(running[i])
                     running[i] = 0.0
-            frames += n * take
-            bar.update(n * take)
+            frames += n * chunk
+            bar.update(n * chunk)
     collector.shutdown()
     elapsed = time.perf_counter() - start
     return {

@@ -18,6 +18,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers
+from dm_env import specs
 from dm_control import mujoco as dm_mujoco
 
 from tendon_rl.envs import tasks as T
@@ -113,8 +114,9 @@ class LegTask(base.Task):
         physics.data.act[:] = 0.0
         physics.data.ctrl[:] = 0.0
         self._target = self.spec.target(self.random)
-        self._step = 0
         super().initialize_episode(physics)
+        # After super(): base.Task.initialize_episode calls after_step, which counts a step.
+        self._step = 0
 
     def before_step(self, action, physics: Physics):
         a = T.check_action(action)
@@ -123,6 +125,20 @@ class LegTask(base.Task):
 
     def after_step(self, physics: Physics):
         self._step += 1
+
+    def observation_spec(self, physics: Physics):
+        """The spec of :meth:`get_observation`, declared rather than inferred.
+
+        dm_control infers a spec from ``get_observation`` when a task does not declare
+        one; before the first reset a tracking task has no target yet, so the inferred
+        spec would lack ``target`` (and TorchRL's wrapper, which reads the spec at
+        construction, would then fail on the first reset).
+        """
+        obs = collections.OrderedDict(
+            (k, specs.Array(shape, np.float64, name=k))
+            for k, shape in T.observation_shapes(physics.layout, self.spec).items())
+        obs["diverged"] = specs.Array((1,), bool, name="diverged")
+        return obs
 
     def _target_at(self, step: int) -> np.ndarray:
         return self._target[min(step, len(self._target) - 1)]

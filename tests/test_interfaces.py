@@ -1,0 +1,354 @@
+"""The leg's interfaces, on real MuJoCo: gymnasium, dm_env, TorchRL's DMControlWrapper,
+and the same physics whichever of dm_control, gymnasium and the batched env steps it.
+
+Episodes here are short (a few hundred steps) except where a test is about the end
+of an episode (the 1000-step locomotion and 3000-step cyclical episodes).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import dm_env
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from absl.testing import absltest
+from dm_env import test_utils
+from gymnasium.utils.env_checker import check_env
+
+import tendon_rl
+from tendon_rl import targets
+from tendon_rl.envs import domain, make_env
+from tendon_rl.envs import gym as leg_gym
+from tendon_rl.envs.tasks import TASKS
+
+GYM_IDS = {
+    "babble": "tendon_rl/TendonLegBabble-v0",
+    "cyclical": "tendon_rl/TendonLegCyclical-v0",
+    "p2p": "tendon_rl/TendonLegP2P-v0",
+    "walk": "tendon_rl/TendonLegWalk-v0",
+    "locomotion": "tendon_rl/TendonLegLocomotion-v0",
+}
+
+# The observation entries of each task, as the dm_control domain names them.
+LEG_KEYS = ["joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation"]
+OBS_KEYS = {
+    "babble": LEG_KEYS,
+    "cyclical": LEG_KEYS + ["target"],
+    "p2p": LEG_KEYS + ["target"],
+    "walk": LEG_KEYS + ["chassis_pos", "chassis_vel"],
+    "locomotion": LEG_KEYS + ["chassis_pos", "chassis_vel"],
+}
+
+
+def _actions(n: int, seed: int = 0) -> np.ndarray:
+    """``n`` random activations, float32 (what every interface is fed)."""
+    return np.random.default_rng(seed).uniform(0.0, 1.0, size=(n, 3)).astype(np.float32)
+
+
+# gymnasium ------------------------------------------------------------------------
+
+def test_import_registers_every_task_cheaply():
+    assert tendon_rl.__file__ is not None  # the package itself, not a namespace without __init__
+    assert set(leg_gym.ENV_IDS.values()) == set(TASKS)
+    assert set(GYM_IDS.values()) == set(leg_gym.ENV_IDS)
+    for task, env_id in GYM_IDS.items():
+        spec = gymnasium.spec(env_id)
+        assert spec.entry_point == "tendon_rl.envs.gym:TendonLegGymEnv"
+        assert spec.kwargs == {"task": task}
+        assert spec.max_episode_steps is None  # the dm_control env ends episodes itself
+    # A fresh interpreter: registering imports neither the physics nor torch.
+    code = ("import sys, gymnasium, tendon_rl; "
+            "assert 'tendon_rl/TendonLegLocomotion-v0' in gymnasium.registry; "
+            "print(sorted(m for m in ('torch', 'torchrl', 'mujoco', 'dm_control') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_register_is_idempotent():
+    import warnings
+
+    before = dict(gymnasium.registry)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # gymnasium warns when an id is overridden
+        leg_gym.register()
+        leg_gym.register()
+    assert {k: v for k, v in gymnasium.registry.items() if k.startswith("tendon_rl/")} == \
+        {k: v for k, v in before.items() if k.startswith("tendon_rl/")}
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value is")
+@pytest.mark.parametrize("task", list(GYM_IDS))
+def test_gym_check_env(task):
+    env = gymnasium.make(GYM_IDS[task], stiffness=5000)
+    assert not any(isinstance(w, gymnasium.wrappers.TimeLimit) for w in _wrappers(env))
+    # Rendering needs a GL backend; the tests run with MUJOCO_GL=disable.
+    check_env(env.unwrapped, skip_render_check=True)
+    space = env.observation_space
+    assert list(space.spaces) == OBS_KEYS[task] + ["diverged"]
+    for k in OBS_KEYS[task]:
+        assert isinstance(space[k], gymnasium.spaces.Box) and space[k].dtype == np.float32
+    assert isinstance(space["diverged"], gymnasium.spaces.MultiBinary)
+    assert env.action_space == gymnasium.spaces.Box(0.0, 1.0, (3,), np.float32)
+    obs, info = env.reset(seed=0)
+    assert info == {"diverged": False}
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert obs in space and isinstance(reward, float)
+    assert (terminated, truncated, info) == (False, False, {"diverged": False})
+    env.close()
+
+
+def _wrappers(env):
+    while isinstance(env, gymnasium.Wrapper):
+        yield env
+        env = env.env
+
+
+def test_gym_make_with_module_prefix():
+    env = gymnasium.make("tendon_rl:tendon_rl/TendonLegLocomotion-v0", stiffness=2000)
+    assert env.unwrapped.task_name == "locomotion"
+    np.testing.assert_array_equal(env.unwrapped.physics.stiffness, 2000.0)
+    assert env.unwrapped.metadata["render_fps"] == 20  # 5 physics steps of 10 ms
+    obs, _ = env.reset(seed=0)
+    assert obs in env.observation_space
+
+
+def test_gym_same_seed_same_observations():
+    env = gymnasium.make(GYM_IDS["locomotion"], stiffness=5000)
+    a = _actions(20)
+
+    def run(seed):
+        obs, _ = env.reset(seed=seed)
+        traj = [obs]
+        for action in a:
+            traj.append(env.step(action)[0])
+        return traj
+
+    first, again, other = run(3), run(3), run(4)
+    for o1, o2 in zip(first, again):
+        for k in o1:
+            np.testing.assert_array_equal(o1[k], o2[k])
+    # locomotion resets with noise: another seed starts elsewhere.
+    assert not np.array_equal(first[0]["joint_pos"], other[0]["joint_pos"])
+    # reset() without a seed goes on with the stream the last seed started.
+    env.reset(seed=3)
+    o_a = env.reset()[0]
+    env.reset(seed=3)
+    o_b = env.reset()[0]
+    np.testing.assert_array_equal(o_a["joint_pos"], o_b["joint_pos"])
+    assert not np.array_equal(o_a["joint_pos"], first[0]["joint_pos"])
+
+
+def test_gym_seed_is_the_dm_control_random_seed():
+    """reset(seed=s) starts the episode domain.load(task, random=s) starts."""
+    for task in ("locomotion", "p2p"):
+        env = gymnasium.make(GYM_IDS[task], stiffness=5000)
+        obs, _ = env.reset(seed=7)
+        ref = domain.load(task, stiffness=5000, random=7).reset().observation
+        for k in OBS_KEYS[task]:
+            np.testing.assert_array_equal(obs[k], ref[k].astype(np.float32))
+
+
+def test_gym_p2p_targets_differ_between_seeds():
+    env = gymnasium.make(GYM_IDS["p2p"], stiffness=0)
+    hold = TASKS["p2p"].time_limit // 10
+
+    def targets_of(seed):
+        env.reset(seed=seed)
+        return env.unwrapped.dm_env.task._target.copy()  # [time_limit, 2]
+
+    t0, t0_again, t1 = targets_of(0), targets_of(0), targets_of(1)
+    assert t0.shape == (TASKS["p2p"].time_limit, 2)
+    np.testing.assert_array_equal(t0, t0_again)
+    levels0, levels1 = t0[::hold], t1[::hold]
+    assert np.all(levels0 != levels1)  # every posture differs
+    # The observation shows it too: the first posture is the target at reset.
+    o0 = env.reset(seed=0)[0]["target"]
+    o1 = env.reset(seed=1)[0]["target"]
+    np.testing.assert_array_equal(o0, levels0[0].astype(np.float32))
+    assert not np.array_equal(o0, o1)
+
+
+def test_gym_nan_action_raises():
+    env = gymnasium.make(GYM_IDS["cyclical"], stiffness=7000)
+    env.reset(seed=0)
+    before = env.unwrapped.physics.data.qpos.copy()
+    for bad in ([np.nan, 0.5, 0.5], [0.5, np.inf, 0.5]):
+        with pytest.raises(ValueError, match="NaN"):
+            env.step(np.array(bad, dtype=np.float32))
+    # The rejected actions left the simulation where it was, and it steps on.
+    np.testing.assert_array_equal(env.unwrapped.physics.data.qpos, before)
+    obs, reward, terminated, truncated, _ = env.step(np.full(3, 0.5, np.float32))
+    assert np.isfinite(reward) and not terminated and not truncated
+
+
+def test_gym_truncated_exactly_at_time_limit():
+    limit = TASKS["locomotion"].time_limit
+    assert limit == 1000
+    env = gymnasium.make(GYM_IDS["locomotion"], stiffness=5000)
+    env.reset(seed=0)
+    a = _actions(limit, seed=1)
+    for i in range(limit - 1):
+        _, _, terminated, truncated, info = env.step(a[i])
+        assert not terminated and not truncated, f"episode ended at step {i + 1} of {limit}"
+    _, _, terminated, truncated, info = env.step(a[-1])
+    assert truncated and not terminated and not info["diverged"]
+    # The episode is over: stepping again without a reset is an error, not a new episode.
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.unwrapped.step(a[0])
+    env.reset()
+    assert env.step(a[0])[3] is False
+
+
+def test_gym_divergence_terminates():
+    # K = 1e6 with Euler folds the leg past pi at the first step (see tasks.LEG_ANGLE_LIMIT).
+    env = gymnasium.make(GYM_IDS["babble"], stiffness=1e6)
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.full(3, 0.5, np.float32))
+    assert terminated and not truncated and info == {"diverged": True}
+    assert reward == 0.0 and obs["diverged"].tolist() == [1]
+    assert obs in env.observation_space
+
+
+# dm_env ---------------------------------------------------------------------------
+
+class _LegConformance(test_utils.EnvironmentTestMixin):
+    task = ""
+    stiffness = 0.0
+    # steps per rollout in test_longer_action_sequence: past the end of an episode,
+    # so that the LAST -> FIRST contract is checked.
+    n_actions = 0
+
+    def make_object_under_test(self):
+        return domain.load(self.task, stiffness=self.stiffness, random=0)
+
+    def make_action_sequence(self):
+        spec = self.environment.action_spec()
+        for a in np.random.default_rng(0).uniform(spec.minimum, spec.maximum, size=(self.n_actions, 3)):
+            yield a
+
+    def test_episode_length_and_spec(self):
+        env = self.environment
+        # the declared spec, before any reset, is that of the observations
+        spec = env.observation_spec()
+        self.assertEqual(list(spec), OBS_KEYS[self.task] + ["diverged"])
+        step = self.reset_environment()
+        self.assertEqual(list(step.observation), list(spec))
+        n = 0
+        while not step.last():
+            step = self.step_environment(np.full(3, 0.3))
+            n += 1
+        self.assertEqual(n, TASKS[self.task].time_limit)
+        self.assertEqual(step.discount, 1.0)  # truncated, not terminated
+
+
+class LocomotionConformanceTest(_LegConformance, absltest.TestCase):
+    task, stiffness, n_actions = "locomotion", 5000.0, 1010
+
+
+class CyclicalConformanceTest(_LegConformance, absltest.TestCase):
+    task, stiffness, n_actions = "cyclical", 7000.0, 3010
+
+    def test_target_is_the_posture_after_the_next_step(self):
+        """targets.py: sample i is the posture wanted after control step i."""
+        ref = targets.cyclical(TASKS["cyclical"].time_limit, 0.01)
+        env = self.environment
+        step = env.reset()
+        np.testing.assert_array_equal(step.observation["target"], ref[0])
+        for i in range(3):
+            step = env.step(np.full(3, 0.3))
+            joint_pos = step.observation["joint_pos"]
+            self.assertAlmostEqual(step.reward, -np.sum((joint_pos - ref[i]) ** 2), places=12)
+            np.testing.assert_array_equal(step.observation["target"], ref[i + 1])
+
+
+# TorchRL over the dm_control env ----------------------------------------------------
+
+def test_torchrl_dmcontrol_wrapper():
+    from torchrl.envs import DMControlWrapper, DoubleToFloat, TransformedEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = TransformedEnv(DMControlWrapper(domain.load("cyclical", stiffness=7000, random=0)), DoubleToFloat())
+    check_env_specs(env)
+    td = env.rollout(20)
+    assert td.batch_size == torch.Size([20])
+    for k in OBS_KEYS["cyclical"]:
+        assert td["next", k].dtype == torch.float32 and td["next", k].shape[0] == 20
+        assert k in td.keys()
+    assert td["next", "diverged"].dtype == torch.bool and not td["next", "diverged"].any()
+    assert td["next", "reward"].dtype == torch.float32
+    assert not td["next", "done"].any()
+
+
+# the same physics through every interface -----------------------------------------
+
+def _run_dm(task, actions, stiffness, seed=0):
+    env = domain.load(task, stiffness=stiffness, random=seed)
+    env.reset()
+    obs, rew = [], []
+    for a in actions:
+        ts = env.step(a.astype(np.float64))
+        assert not ts.last()
+        obs.append(ts.observation)
+        rew.append(ts.reward)
+    return {k: np.stack([o[k] for o in obs]) for k in obs[0]}, np.array(rew)
+
+
+def _run_gym(task, actions, stiffness, seed=0):
+    env = gymnasium.make(GYM_IDS[task], stiffness=stiffness)
+    env.reset(seed=seed)
+    obs, rew = [], []
+    for a in actions:
+        o, r, terminated, truncated, _ = env.step(a)
+        assert not terminated and not truncated
+        obs.append(o)
+        rew.append(r)
+    return {k: np.stack([o[k] for o in obs]) for k in obs[0]}, np.array(rew)
+
+
+def _run_batched(task, actions, stiffness):
+    env = make_env(task, stiffness=stiffness, num_envs=1)
+    td = env.reset()
+    obs, rew = [], []
+    for a in actions:
+        td["action"] = torch.from_numpy(a[None])
+        td = env.step(td)["next"]
+        assert not td["done"].any()
+        obs.append({k: td[k][0].numpy().copy() for k in OBS_KEYS[task]})
+        rew.append(td["reward"][0, 0].item())
+    return {k: np.stack([o[k] for o in obs]) for k in obs[0]}, np.array(rew)
+
+
+@pytest.mark.parametrize("task", ["cyclical", "walk"])
+def test_same_trajectory_in_every_interface(task):
+    actions = _actions(300)
+    compared = ["joint_pos", "tendon_length", "tendon_force"]
+    compared += ["target"] if task == "cyclical" else ["chassis_pos"]
+    dm_obs, dm_rew = _run_dm(task, actions, 7000)
+    gym_obs, gym_rew = _run_gym(task, actions, 7000)
+    b_obs, b_rew = _run_batched(task, actions, 7000)
+    assert np.ptp(dm_obs["joint_pos"], axis=0).min() > 0.05  # the leg did move
+    # gymnasium steps the dm_control env: the same numbers, cast to float32.
+    for k in compared:
+        assert gym_obs[k].dtype == np.float32
+        np.testing.assert_array_equal(gym_obs[k], dm_obs[k].astype(np.float32), err_msg=k)
+    np.testing.assert_array_equal(gym_rew, dm_rew)
+    # The batched env steps the same model in mujoco.batch and returns float32.
+    for k in compared:
+        np.testing.assert_allclose(b_obs[k], dm_obs[k], rtol=1e-5, atol=1e-5, err_msg=k)
+    np.testing.assert_allclose(b_rew, dm_rew, rtol=1e-5, atol=1e-5)
+
+
+def test_same_locomotion_trajectory_dm_control_and_gym():
+    # The reset noise comes from the task's RandomState: the same seed, the same episode.
+    actions = _actions(200)
+    dm_obs, dm_rew = _run_dm("locomotion", actions, 5000, seed=5)
+    gym_obs, gym_rew = _run_gym("locomotion", actions, 5000, seed=5)
+    for k in OBS_KEYS["locomotion"]:
+        np.testing.assert_array_equal(gym_obs[k], dm_obs[k].astype(np.float32), err_msg=k)
+    np.testing.assert_array_equal(gym_rew, dm_rew)
