@@ -87,9 +87,7 @@ class TendonLegEnv(EnvBase):
     def _make_specs(self):
         n = self.num_envs
         shapes = T.observation_shapes(self.layout, self.task)
-        offsets = np.cumsum([0] + [s[0] for s in shapes.values()])
-        self._obs_slices = {k: slice(int(a), int(b)) for k, a, b in zip(shapes, offsets[:-1], offsets[1:])}
-        self._obs_width = int(offsets[-1])
+        self._obs_keys = list(shapes)
         self._obs_sizes = [s[0] for s in shapes.values()]
         self.observation_spec = Composite(
             {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()}
@@ -143,10 +141,8 @@ class TendonLegEnv(EnvBase):
     def _tensordict(self, obs: dict, done: np.ndarray, **extra) -> TensorDict:
         """Observation entries and done flags ``[N, 3]`` (done, terminated, truncated)."""
         # One float32 buffer for all entries, one conversion to torch.
-        buf = np.empty((self.num_envs, self._obs_width), dtype=np.float32)
-        for k, sl in self._obs_slices.items():
-            buf[:, sl] = obs[k]
-        out = dict(zip(self._obs_slices, torch.from_numpy(buf).split(self._obs_sizes, dim=1)))
+        buf = np.concatenate([obs[k] for k in self._obs_keys], axis=1, dtype=np.float32)
+        out = dict(zip(self._obs_keys, torch.from_numpy(buf).split(self._obs_sizes, dim=1)))
         flags = torch.from_numpy(np.concatenate([done, self._diverged[:, None]], axis=1)).split(1, dim=1)
         out.update(zip(("done", "terminated", "truncated", "diverged"), flags), **extra)
         # The entries are built right here with the env's batch size, on the CPU:
@@ -161,10 +157,12 @@ class TendonLegEnv(EnvBase):
         return self._tensordict(self._observation(), np.zeros((self.num_envs, 3), dtype=bool))
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
-        action = T.check_action(tensordict.get("action").detach().cpu().numpy())
+        action = tensordict.get("action")
+        if not torch.isfinite(action).all():
+            T.check_action(action.detach().cpu().numpy())  # raises, naming the problem
         s, chassis = self._state, self.layout.chassis
         x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
-        s["ctrl"][:] = action
+        s["ctrl"][:] = action.detach().cpu().numpy()
         self.sim.step(nstep=self.task.n_sub_steps, stage=_VEL)
         self._steps += 1
         warnings = T.warning_count(self.sim.warning)
