@@ -74,12 +74,17 @@ def validate(cfg: DictConfig) -> None:
     _at_least("seed", cfg.seed, 0)
     if cfg.steps is not None:
         _at_least("steps", cfg.steps, 1)
-    _choice("model.integrator", cfg.model.integrator, INTEGRATORS)
-    if not (math.isfinite(cfg.model.timestep) and cfg.model.timestep > 0):
-        raise ConfigError(f"model.timestep must be a finite number > 0 (s); got {cfg.model.timestep!r}")
-    if not (math.isfinite(cfg.model.tendon_damping) and cfg.model.tendon_damping >= 0):
-        raise ConfigError(f"model.tendon_damping must be a finite number >= 0 (N·s/m); got {cfg.model.tendon_damping!r}")
+    validate_model(cfg.model)
     _choice("wandb.mode", cfg.wandb.mode, ("disabled", "offline", "online"))
+
+
+def validate_model(model: DictConfig) -> None:
+    """Check the model options of a config (``model.*``)."""
+    _choice("model.integrator", model.integrator, INTEGRATORS)
+    if not (math.isfinite(model.timestep) and model.timestep > 0):
+        raise ConfigError(f"model.timestep must be a finite number > 0 (s); got {model.timestep!r}")
+    if not (math.isfinite(model.tendon_damping) and model.tendon_damping >= 0):
+        raise ConfigError(f"model.tendon_damping must be a finite number >= 0 (N·s/m); got {model.tendon_damping!r}")
 
 
 ConfigStore.instance().store(name="train_schema", node=TrainConfig)

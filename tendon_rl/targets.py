@@ -27,3 +27,22 @@ def point_to_point(rng, n_levels: int = 10, hold: int = 300) -> np.ndarray:
     hip = rng.uniform(-np.pi / 3, np.pi / 3, size=n_levels)
     knee = rng.uniform(-np.pi / 2, 0.0, size=n_levels)
     return np.repeat(np.stack([hip, knee], axis=1), hold, axis=0)
+
+
+def kinematics(angles: np.ndarray, dt: float = 0.01) -> np.ndarray:
+    """The 6-vector per sample (q, dq, ddq of hip, then of knee) of ``[..., T, 2]`` angles.
+
+    Velocity and acceleration are central finite differences of the angle trace
+    (one-sided at the ends, as ``numpy.gradient``), not the simulator's qvel/qacc.
+    """
+    q = np.asarray(angles, dtype=np.float64)
+    dq = np.gradient(q, dt, axis=-2)
+    ddq = np.gradient(dq, dt, axis=-2)
+    return np.stack([q[..., 0], dq[..., 0], ddq[..., 0], q[..., 1], dq[..., 1], ddq[..., 1]], axis=-1)
+
+
+def rmse(target: np.ndarray, achieved: np.ndarray, skip: float = 0.25) -> np.ndarray:
+    """RMSE per joint of ``[..., T, 2]`` traces, ignoring the first ``skip`` of the samples."""
+    start = int(round(skip * target.shape[-2]))
+    err = np.asarray(achieved)[..., start:, :] - np.asarray(target)[..., start:, :]
+    return np.sqrt(np.mean(err**2, axis=-2))

@@ -44,9 +44,15 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def summary(record: dict, run_dir: Path) -> str:
-    shown = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                      for k, v in record.items())
-    return f"{shown} -> {run_dir}"
+    """One line: the scalar metrics (and the mean of nested ones); curves are left to the files."""
+    def shown(k, v):
+        if isinstance(v, float):
+            return f"{k}={v:.4g}"
+        if isinstance(v, dict):
+            return f"{k}={v['mean']:.4g}" if "mean" in v else None
+        return None if isinstance(v, list) else f"{k}={v}"
+    parts = [s for s in (shown(k, v) for k, v in record.items()) if s]
+    return f"{', '.join(parts)} -> {run_dir}"
 
 
 algos.load_plugins()

@@ -1,6 +1,6 @@
 """``algo=random``: babble random activations on a task, and measure what happens.
 
-The policy is :class:`~tendon_rl.algos.babbling.BabblingPolicy`; a TorchRL ``Collector``
+The policy is :class:`~tendon_rl.algos.g2p.babbling.BabblingPolicy`; a TorchRL ``Collector``
 drives it on the batched env. A baseline for any task, and the quickest check that a
 task, a stiffness and the machinery work.
 """
@@ -17,7 +17,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import InitTracker, TransformedEnv
 from tqdm import tqdm
 
-from tendon_rl.algos.babbling import P_JUMP, BabblingPolicy
+from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingPolicy
 from tendon_rl.algos.registry import register
 from tendon_rl.config import ConfigError
 from tendon_rl.envs import make_env

@@ -21,6 +21,7 @@ from tensordict import TensorDict
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from tendon_rl import seeding
 from tendon_rl.envs import tasks as T
 from tendon_rl.envs.model import check_stiffness, make_model
 
@@ -41,10 +42,12 @@ class TendonLegEnv(EnvBase):
     """``num_envs`` independent simulations of one task, ``batch_size=[num_envs]``.
 
     Each simulation has its own random stream (reset noise, point-to-point targets),
-    spawned from ``seed``; actions are muscle activations in [0, 1].
+    spawned from ``seed``, or from ``seed[i]`` alone when a seed per simulation is given
+    (then a simulation behaves the same in any batch); actions are muscle activations
+    in [0, 1].
     """
 
-    def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed: int = 0,
+    def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=0,
                  nthread: int | None = None, device="cpu", **model_options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
@@ -102,10 +105,9 @@ class TendonLegEnv(EnvBase):
         )
 
     # seeding -------------------------------------------------------------
-    def _set_seed(self, seed: int | None):
-        seed = 0 if seed is None else int(seed)
-        self._rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(self.num_envs)]
-        self._seed = seed
+    def _set_seed(self, seed):
+        seed = 0 if seed is None else seed
+        self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)
         return seed
 
     # simulation ----------------------------------------------------------
@@ -187,14 +189,14 @@ class TendonLegEnv(EnvBase):
         return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
 
 
-def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed: int = 0, **kwargs) -> TendonLegEnv:
+def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=0, **kwargs) -> TendonLegEnv:
     """The batched TorchRL env of ``task`` with ``num_envs`` simulations.
 
     Args:
       task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion).
       stiffness: K in N/m, a number or one per simulation.
       num_envs: number of simulations, >= 1.
-      seed: seeds every simulation's random stream.
+      seed: an integer seeding every simulation's stream, or one integer per simulation.
       kwargs: ``nthread`` and the model options of :func:`tendon_rl.envs.model.make_model`.
     """
     return TendonLegEnv(task, stiffness=stiffness, num_envs=num_envs, seed=seed, **kwargs)

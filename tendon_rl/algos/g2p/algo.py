@@ -1,0 +1,87 @@
+"""``algo=g2p``: one G2P run in the air: babble -> train the map -> cyclical and
+point-to-point attempts (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P`).
+
+``python -m tendon_rl.train algo=g2p stiffness=7000 seed=3`` is run 3 of
+``python -m tendon_rl.reproduce experiment=stiffness_sweep`` at K = 7000.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from omegaconf import DictConfig  # noqa: E402
+
+from tendon_rl import targets, tracking  # noqa: E402
+from tendon_rl.algos.g2p.core import G2P, G2PConfig  # noqa: E402
+from tendon_rl.algos.registry import register  # noqa: E402
+from tendon_rl.config import ConfigError  # noqa: E402
+from tendon_rl.envs import make_model  # noqa: E402
+from tendon_rl.experiments.common import JOINT_NAMES, p2p_target  # noqa: E402
+
+IN_AIR_TASKS = ("babble", "cyclical", "p2p")
+
+
+def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    epochs = np.arange(1, curves["train_mse"].shape[1] + 1)
+    ax.plot(epochs, curves["train_mse"][0], label="training")
+    ax.plot(epochs, curves["val_mse"][0], label="validation")
+    ax.set(xlabel="epoch", ylabel="MSE (activation²)", yscale="log", title="inverse map")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(run_dir / "training_mse.png", dpi=120)
+    plt.close(fig)
+    for task, rec in attempts.items():
+        fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+        t = np.arange(rec["joint_pos"].shape[1]) * dt
+        for j, (ax, name) in enumerate(zip(axes, JOINT_NAMES)):
+            ax.plot(t, rec["target"][0, :, j], "k--", lw=1, label="target")
+            ax.plot(t, rec["joint_pos"][0, :, j], lw=1, label="achieved")
+            ax.set_ylabel(f"{name} (rad)")
+        axes[0].legend(loc="upper right")
+        axes[1].set_xlabel("time (s)")
+        axes[0].set_title(f"{task} attempt")
+        fig.tight_layout()
+        fig.savefig(run_dir / f"attempt_{task}.png", dpi=120)
+        plt.close(fig)
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    if cfg.task not in IN_AIR_TASKS:
+        raise ConfigError(f"algo=g2p runs in the air: task must be one of {', '.join(IN_AIR_TASKS)} "
+                          f"(cyclical and p2p attempts follow babbling in each); got {cfg.task!r}")
+    from tendon_rl.recording import record_trajectory
+
+    c = cfg.algo
+    wandb_run = tracking.start(cfg, run_dir, name=f"g2p_k{cfg.stiffness:g}_s{cfg.seed}")
+    g2p = G2P(c, [cfg.seed], **cfg.model)
+    g2p.babble([cfg.stiffness])
+    curves = g2p.fit()
+    n = c.attempt_samples
+    attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [cfg.stiffness], "cyclical attempt"),
+                "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [cfg.stiffness], "p2p attempt")}
+    metrics = {"diverged": bool(g2p.diverged[0]),
+               "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
+    model = make_model("air", cfg.stiffness, **cfg.model)
+    for task, rec in attempts.items():
+        err = g2p.rmse(rec)[0]
+        metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
+        record_trajectory(run_dir / f"attempt_{task}.rrd", model, rec["joint_pos"][0].numpy(), dt=g2p.dt,
+                          activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
+                          tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
+                          name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}")
+    _figures(run_dir, curves, attempts, g2p.dt)
+    if wandb_run is not None:
+        for e, (tr, va) in enumerate(zip(metrics["train_mse"], metrics["val_mse"])):
+            wandb_run.log({"train/mse": tr, "train/val_mse": va, "epoch": e + 1})
+        wandb_run.summary.update({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
+        wandb_run.finish()
+    return metrics
+
+
+register("g2p", G2PConfig, run)

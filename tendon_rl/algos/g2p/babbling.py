@@ -1,0 +1,130 @@
+"""Motor babbling: independent piecewise-constant random activations of the muscles.
+
+Each muscle starts at 0; at every sample, with probability ``p_jump`` (0.01: a level
+lasts 1 s on average at 100 Hz) it jumps to a new level drawn from U(0, 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from tendon_rl import seeding
+
+P_JUMP = 0.01
+
+
+def babbling_signal(rng: np.random.Generator, n_samples: int, n_muscles: int = 3,
+                    p_jump: float = P_JUMP) -> np.ndarray:
+    """``[n_samples, n_muscles]`` activations in [0, 1) from the generator ``rng``."""
+    jumps = rng.random((n_samples, n_muscles)) < p_jump
+    levels = rng.random((n_samples, n_muscles))
+    # Index of the latest jump at or before each sample (-1 before the first).
+    last = np.maximum.accumulate(np.where(jumps, np.arange(n_samples)[:, None], -1), axis=0)
+    held = np.take_along_axis(levels, np.maximum(last, 0), axis=0)
+    return np.where(last >= 0, held, 0.0)
+
+
+class BabblingPolicy(TensorDictModuleBase):
+    """A TorchRL policy playing a babbling signal per environment of a batch.
+
+    Each of the ``num_envs`` environments gets its own random stream (``seed``: one
+    integer, or one per environment, as in :func:`tendon_rl.seeding.generators`); a new
+    episode (``is_init``, from TorchRL's ``InitTracker``, or the first call) draws a
+    fresh ``horizon``-sample signal for it from that stream, so environment i babbles
+    exactly ``babbling_signal(generators(seed, num_envs, BABBLING)[i], horizon)`` in its
+    first episode.
+    """
+
+    in_keys = ["is_init"]
+    out_keys = ["action"]
+
+    def __init__(self, num_envs: int, horizon: int, seed=0, n_muscles: int = 3,
+                 p_jump: float = P_JUMP):
+        super().__init__()
+        self.rngs = seeding.generators(seed, num_envs, seeding.BABBLING)
+        self.horizon, self.n_muscles, self.p_jump = horizon, n_muscles, p_jump
+        self.signals = np.zeros((num_envs, horizon, n_muscles))
+        self.t = np.full(num_envs, -1)  # -1: no episode yet
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        init = td.get("is_init", None)
+        new = self.t < 0
+        if init is not None:
+            new |= init.reshape(-1).numpy()
+        for i in np.flatnonzero(new | (self.t >= self.horizon)):
+            self.signals[i] = babbling_signal(self.rngs[i], self.horizon, self.n_muscles, self.p_jump)
+            self.t[i] = 0
+        action = self.signals[np.arange(len(self.t)), self.t]
+        self.t += 1
+        td.set("action", torch.as_tensor(action, dtype=torch.float32))
+        return td
+
+
+class BabblingCollector:
+    """Motor babbling of many runs in one batched simulation, as (kinematics, activation) pairs.
+
+    A TorchRL ``Collector`` drives :class:`BabblingPolicy` on the batched ``babble`` env
+    (the ``air`` body), one simulation per run; stiffness and seed are per run, so runs
+    at different K with the same seed babble the same activations (paired runs).
+    Iterating yields one TensorDict ``[runs, samples - discard]`` per babbling session:
+    ``kinematics`` (finite differences of the angle trace, see
+    :func:`tendon_rl.targets.kinematics`), ``activation`` (applied during the step that
+    led to that posture), ``joint_pos`` and ``diverged`` (per sample: the simulation had
+    diverged by then; ``data["diverged"].any(-1)`` flags the runs).
+
+        for data in BabblingCollector(stiffness=[0, 7000], seeds=[0, 0], sessions=1):
+            ...
+    """
+
+    def __init__(self, stiffness, seeds, samples: int = 18000, discard: int = 200, sessions: int = 1,
+                 chunk: int = 1000, p_jump: float = P_JUMP, progress: bool = True, **model_options):
+        from torchrl.collectors import Collector
+        from torchrl.envs import InitTracker, TransformedEnv
+
+        from tendon_rl.envs import make_env
+
+        self.runs = len(seeds)
+        if discard >= samples:
+            raise ValueError(f"discard must be < samples; got discard={discard}, samples={samples}")
+        self.samples, self.discard, self.sessions, self.progress = samples, discard, sessions, progress
+        env = make_env("babble", stiffness=stiffness, num_envs=self.runs, seed=list(seeds), **model_options)
+        self.dt = env.control_dt
+        # Chunks that divide the session, so each session is exactly `samples` long.
+        self.chunk = max(d for d in range(1, min(chunk, samples) + 1) if samples % d == 0)
+        self.policy = BabblingPolicy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump)
+        self.collector = Collector(TransformedEnv(env, InitTracker()), self.policy,
+                                   frames_per_batch=self.runs * self.chunk,
+                                   total_frames=self.runs * samples * sessions,
+                                   auto_register_policy_transforms=False)
+
+    def __iter__(self):
+        from tqdm import tqdm
+
+        from tendon_rl.targets import kinematics
+
+        batches = iter(self.collector)
+        for _ in range(self.sessions):
+            q, a, div = [], [], []
+            for _ in tqdm(range(self.samples // self.chunk), desc="babbling", unit="chunk",
+                          disable=not self.progress, leave=False):
+                b = next(batches)
+                q.append(b["next", "joint_pos"].numpy())
+                a.append(b["action"].numpy())
+                div.append(b["next", "diverged"][..., 0].numpy())
+            q, a = np.concatenate(q, axis=1), np.concatenate(a, axis=1)
+            # A run that diverged once stays flagged: its later babbling is another episode.
+            div = np.logical_or.accumulate(np.concatenate(div, axis=1), axis=1)
+            k = kinematics(q, self.dt)[:, self.discard:]
+            yield TensorDict(
+                {"kinematics": torch.as_tensor(k, dtype=torch.float32),
+                 "activation": torch.as_tensor(a[:, self.discard:], dtype=torch.float32),
+                 "joint_pos": torch.as_tensor(q[:, self.discard:], dtype=torch.float32),
+                 "diverged": torch.as_tensor(div[:, self.discard:])},
+                batch_size=[self.runs, self.samples - self.discard],
+            )
+
+    def shutdown(self):
+        self.collector.shutdown()

@@ -1,0 +1,185 @@
+"""G2P for a batch of independent runs: babble, learn the inverse map, attempt, refine.
+
+A run is (stiffness, seed). :class:`G2P` holds one inverse map per run in one ensemble,
+each with its own data, random streams and optimiser state; everything it does, it does
+for all runs at once (one batched simulation, one vectorised training). A single run is
+a batch of one, and gives the same numbers as inside any batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModuleBase
+from tqdm import tqdm
+
+from tendon_rl import seeding, targets
+from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector
+from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
+
+
+@dataclass
+class G2PConfig:
+    """G2P (motor babbling -> inverse map -> refinement), the published protocol by default."""
+
+    babbling_samples: int = 18000  # 3 min at 100 Hz
+    babbling_discard: int = 200  # first 2 s of babbling left out
+    p_jump: float = P_JUMP  # probability per sample that a babbled muscle level jumps
+    hidden: int = 15  # hidden units of the inverse map (6 -> hidden -> 3)
+    lr: float = 0.01  # Adam learning rate
+    batch_size: int = 32  # minibatch size
+    epochs: int = 20  # epochs of the first training
+    val_fraction: float = 0.2  # random validation share of each split
+    refine_epochs: int = 5  # epochs of each refinement
+    refine_drop: float = 0.2  # share of an attempt's first samples left out of refinement
+    rmse_skip: float = 0.25  # share of an attempt's first samples the error ignores
+    attempt_samples: int = 3000  # 30 s tasks
+    p2p_levels: int = 10  # postures of a point-to-point target, each held attempt_samples / p2p_levels
+    adaptation_refinements: int = 5  # refinement rounds after a stiffness change (Experiment 2)
+
+
+class ReplayPolicy(TensorDictModuleBase):
+    """Plays fixed activation sequences ``[N, T, 3]`` open-loop, one sample per call."""
+
+    in_keys: list = []
+    out_keys = ["action"]
+
+    def __init__(self, activations: np.ndarray):
+        super().__init__()
+        self.activations = torch.as_tensor(activations, dtype=torch.float32)
+        self.t = 0
+
+    def forward(self, td):
+        td.set("action", self.activations[:, min(self.t, self.activations.shape[1] - 1)])
+        self.t += 1
+        return td
+
+
+def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
+              chunk: int = 500, **model_options) -> TensorDict:
+    """Play ``[N, T, 3]`` activations open-loop on the ``air`` body from the initial pose.
+
+    One batched simulation, driven by a TorchRL ``Collector``; returns ``[N, T]`` with
+    ``joint_pos`` (after each sample), ``tendon_length``, ``tendon_force``,
+    ``activation`` (the muscles' state) and ``diverged``.
+    """
+    from torchrl.collectors import Collector
+
+    from tendon_rl.envs import make_env
+
+    n, T = activations.shape[:2]
+    env = make_env("babble", stiffness=stiffness, num_envs=n, seed=list(seeds), **model_options)
+    chunk = max(d for d in range(1, min(chunk, T) + 1) if T % d == 0)
+    collector = Collector(env, ReplayPolicy(activations), frames_per_batch=n * chunk, total_frames=n * T,
+                          auto_register_policy_transforms=False)
+    keys = ["joint_pos", "tendon_length", "tendon_force", "activation", "diverged"]
+    parts = [b["next"].select(*keys) for b in tqdm(collector, total=T // chunk, desc=desc, unit="chunk",
+                                                   disable=not progress, leave=False)]
+    collector.shutdown()
+    out = torch.cat(parts, dim=1)
+    out["diverged"] = out["diverged"][..., 0].cummax(dim=1).values
+    return out
+
+
+class G2P:
+    """A batch of G2P runs, one per (stiffness, seed); seeds pair runs across stiffness."""
+
+    def __init__(self, cfg: G2PConfig, seeds, dt: float = 0.01, progress: bool = True, **model_options):
+        self.cfg, self.seeds, self.dt, self.progress = cfg, list(seeds), dt, progress
+        self.model_options = model_options
+        rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
+        self.inverse_map = make_inverse_map([seeding.torch_generator(r) for r in rngs], cfg.hidden)
+        self.trainer = InverseMapTrainer(self.inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
+                                         val_fraction=cfg.val_fraction)
+        self.data: TensorDict | None = None  # cumulative (kinematics, activation) per run
+        self.diverged = np.zeros(len(self.seeds), dtype=bool)
+
+    @property
+    def runs(self) -> int:
+        return len(self.seeds)
+
+    def babble(self, stiffness) -> TensorDict:
+        """Babble every run at its stiffness; the data becomes each run's cumulative set."""
+        c = self.cfg
+        collector = BabblingCollector(stiffness, self.seeds, samples=c.babbling_samples,
+                                      discard=c.babbling_discard, p_jump=c.p_jump, progress=self.progress,
+                                      **self.model_options)
+        data = next(iter(collector))
+        collector.shutdown()
+        self.diverged |= data["diverged"].any(-1).numpy()
+        self.data = data.select("kinematics", "activation")
+        return data
+
+    def fit(self, epochs: int | None = None) -> dict[str, np.ndarray]:
+        """Train (or continue training) every map on its cumulative data; MSE per epoch ``[R, epochs]``."""
+        epochs = self.cfg.epochs if epochs is None else epochs
+        with tqdm(total=epochs, desc="training", unit="epoch", disable=not self.progress, leave=False) as bar:
+            return self.trainer.fit(self.data, epochs, progress=bar)
+
+    def attempt(self, target_angles: np.ndarray, stiffness, desc: str = "attempt") -> TensorDict:
+        """Run each map open-loop on its target ``[R, T, 2]`` (rad) at its stiffness.
+
+        Returns the recorded attempt (see :func:`open_loop`) with ``target`` and the
+        activations that were applied (``command``).
+        """
+        kin = targets.kinematics(target_angles, self.dt)
+        command = self.trainer.predict(kin)
+        rec = open_loop(command, stiffness, self.seeds, desc=desc, progress=self.progress, **self.model_options)
+        rec["target"] = torch.as_tensor(target_angles, dtype=torch.float32)
+        rec["command"] = torch.as_tensor(command, dtype=torch.float32)
+        self.diverged |= rec["diverged"].any(-1).numpy()
+        return rec
+
+    def rmse(self, attempt: TensorDict) -> np.ndarray:
+        """RMSE per run and joint ``[R, 2]`` of an attempt, ignoring its first ``rmse_skip``."""
+        return targets.rmse(attempt["target"].numpy().astype(np.float64),
+                            attempt["joint_pos"].numpy().astype(np.float64), self.cfg.rmse_skip)
+
+    def add_attempt(self, attempt: TensorDict) -> None:
+        """Append an attempt's data (recorded kinematics, applied activations) to each run's
+        cumulative set, leaving out its first ``refine_drop`` of samples."""
+        kin = targets.kinematics(attempt["joint_pos"].numpy().astype(np.float64), self.dt)
+        start = int(round(self.cfg.refine_drop * kin.shape[1]))
+        new = TensorDict(kinematics=torch.as_tensor(kin[:, start:], dtype=torch.float32),
+                         activation=attempt["command"][:, start:].clone(), batch_size=[self.runs, kin.shape[1] - start])
+        self.data = torch.cat([self.data, new], dim=1)
+
+    def refine(self, attempt: TensorDict) -> dict[str, np.ndarray]:
+        """Append the attempt and continue training for ``refine_epochs``."""
+        self.add_attempt(attempt)
+        return self.fit(self.cfg.refine_epochs)
+
+    def select(self, index) -> "G2P":
+        """A new batch of copies of runs ``index`` (maps, optimiser state, data, streams)."""
+        index = torch.as_tensor(index)
+        out = G2P.__new__(G2P)
+        out.cfg, out.dt, out.progress, out.model_options = self.cfg, self.dt, self.progress, self.model_options
+        out.seeds = [self.seeds[i] for i in index.tolist()]
+        out.diverged = self.diverged[index.numpy()].copy()
+        out.data = None if self.data is None else self.data[index].clone()
+        net = self.inverse_map.module
+        gens = [torch.Generator() for _ in out.seeds]
+        out.inverse_map = make_inverse_map(gens, self.cfg.hidden)
+        with torch.no_grad():
+            for dst, src in zip(out.inverse_map.parameters(), net.parameters()):
+                dst.copy_(src[index])
+        out.trainer = InverseMapTrainer(out.inverse_map, [np.random.default_rng(0)] * len(out.seeds),
+                                        lr=self.cfg.lr, batch_size=self.cfg.batch_size,
+                                        val_fraction=self.cfg.val_fraction)
+        # Each copy carries on its run's shuffling stream and Adam state.
+        out.trainer.generators = []
+        for i in index.tolist():
+            g = torch.Generator()
+            g.set_state(self.trainer.generators[i].get_state())
+            out.trainer.generators.append(g)
+        src_state = self.trainer.optimizer.state
+        for dst_p, src_p in zip(out.inverse_map.parameters(), net.parameters()):
+            if src_p in src_state:
+                st = src_state[src_p]
+                out.trainer.optimizer.state[dst_p] = {
+                    k: (v[index].clone() if torch.is_tensor(v) and v.dim() > 0 else (v.clone() if torch.is_tensor(v) else v))
+                    for k, v in st.items()}
+        return out

@@ -1,0 +1,150 @@
+"""The inverse map of G2P: kinematics (6) -> muscle activations (3), and its training.
+
+An ensemble of E independent maps lives in stacked parameters ``[E, ...]`` and runs as
+batched matrix products: member e reads ``x[e]`` and writes ``y[e]``. Each member has
+its own data, split, shuffling and Adam state (Adam is elementwise, and the loss is the
+sum of the members' losses, so no gradient or statistic mixes members): a member is
+trained exactly as it would be alone (tested), and E = 1 is a single map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from tensordict import NestedKey, TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.objectives import LossModule
+
+from tendon_rl import seeding
+
+
+class EnsembleMLP(nn.Module):
+    """E MLPs 6 -> 15 (ReLU) -> 3 (sigmoid); ``[E, B, 6] -> [E, B, 3]``.
+
+    Glorot-uniform weights (each member from its own generator), zero biases; no input
+    or output normalisation.
+    """
+
+    def __init__(self, generators: list[torch.Generator], sizes: tuple[int, ...] = (6, 15, 3)):
+        super().__init__()
+        self.sizes = sizes
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+            bound = math.sqrt(6.0 / (fan_in + fan_out))
+            w = torch.stack([(torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * bound for g in generators])
+            self.weights.append(nn.Parameter(w))
+            self.biases.append(nn.Parameter(torch.zeros(len(generators), 1, fan_out)))
+
+    @property
+    def members(self) -> int:
+        return self.weights[0].shape[0]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.einsum("ebi,eio->ebo", x, w) + b  # faster than baddbmm for tiny layers
+            x = torch.sigmoid(x) if i == last else torch.relu(x)
+        return x
+
+
+def make_inverse_map(generators: list[torch.Generator], hidden: int = 15) -> TensorDictModule:
+    """The inverse map(s) as a TensorDictModule: ``kinematics`` -> ``activation_pred``, batch ``[E, B]``."""
+    return TensorDictModule(EnsembleMLP(generators, (6, hidden, 3)),
+                            in_keys=["kinematics"], out_keys=["activation_pred"])
+
+
+class InverseMapLoss(LossModule):
+    """MSE between predicted and applied activations, per member, summed over members.
+
+    Writes ``loss_inverse_map`` (what to minimise) and ``mse`` (``[E]``, detached: each
+    member's mean squared error over the batch, as Keras' ``mse``).
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        """Keys of the data: the map's input, the applied activations, its prediction."""
+
+        kinematics: NestedKey = "kinematics"
+        activation: NestedKey = "activation"
+        prediction: NestedKey = "activation_pred"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    out_keys = ["loss_inverse_map", "mse"]
+
+    def __init__(self, inverse_map: TensorDictModule):
+        super().__init__()
+        self.inverse_map = inverse_map
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        pred = self.inverse_map(tensordict.select(self.tensor_keys.kinematics))[self.tensor_keys.prediction]
+        mse = ((pred - tensordict[self.tensor_keys.activation]) ** 2).mean(dim=(-2, -1))
+        return TensorDict(loss_inverse_map=mse.sum(), mse=mse.detach())
+
+
+class InverseMapTrainer:
+    """Trains an ensemble of inverse maps, each member on its own data, per the protocol.
+
+    Adam (lr 0.01), minibatches of 32 reshuffled every epoch, a random train/validation
+    split made anew at every :meth:`fit`; the optimiser state carries on between fits
+    (refinement continues training). ``rngs`` is one numpy generator per member.
+    """
+
+    def __init__(self, inverse_map: TensorDictModule, rngs: list[np.random.Generator], lr: float = 0.01,
+                 batch_size: int = 32, val_fraction: float = 0.2):
+        self.inverse_map = inverse_map
+        self.loss = InverseMapLoss(inverse_map)
+        self.optimizer = torch.optim.Adam(inverse_map.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
+        self.generators = [seeding.torch_generator(r) for r in rngs]
+        self.batch_size, self.val_fraction = batch_size, val_fraction
+
+    def _permutations(self, n: int) -> torch.Tensor:
+        return torch.stack([torch.randperm(n, generator=g) for g in self.generators])
+
+    def fit(self, data: TensorDictBase, epochs: int, progress=None) -> dict[str, np.ndarray]:
+        """Train every member for ``epochs`` on its own data ``[E, N]``.
+
+        Returns ``train_mse`` (mean over each epoch's minibatches) and ``val_mse`` (after
+        each epoch), both ``[E, epochs]``.
+        """
+        E, n = data.batch_size
+        rows = torch.arange(E)[:, None]
+        split = self._permutations(n)
+        n_train = int(round((1 - self.val_fraction) * n))
+        train = data[rows, split[:, :n_train]]
+        val = data[rows, split[:, n_train:]]
+        train_mse, val_mse = np.zeros((E, epochs)), np.zeros((E, epochs))
+        for epoch in range(epochs):
+            # Shuffle each member's training set once per epoch; minibatches are then views.
+            shuffled = train[rows, self._permutations(n_train)]
+            x, y = shuffled["kinematics"], shuffled["activation"]
+            total, batches = torch.zeros(E), 0
+            for start in range(0, n_train, self.batch_size):
+                xb, yb = x[:, start:start + self.batch_size], y[:, start:start + self.batch_size]
+                out = self.loss(TensorDict(kinematics=xb, activation=yb, batch_size=xb.shape[:2]))
+                self.optimizer.zero_grad(set_to_none=True)
+                out["loss_inverse_map"].backward()
+                self.optimizer.step()
+                total += out["mse"]
+                batches += 1
+            train_mse[:, epoch] = (total / batches).numpy()
+            with torch.no_grad():
+                val_mse[:, epoch] = self.loss(val)["mse"].numpy()
+            if progress is not None:
+                progress.update(1)
+        return {"train_mse": train_mse, "val_mse": val_mse}
+
+    @torch.no_grad()
+    def predict(self, kinematics: np.ndarray) -> np.ndarray:
+        """Activations ``[E, T, 3]`` the maps give for kinematics ``[E, T, 6]``."""
+        td = TensorDict(kinematics=torch.as_tensor(kinematics, dtype=torch.float32),
+                        batch_size=kinematics.shape[:2])
+        return self.inverse_map(td)["activation_pred"].numpy()

@@ -1,0 +1,33 @@
+"""The paper's experiments by name: each module has ``NAME`` and ``run(cfg) -> rows``.
+
+Defaults per experiment (runs and stiffness values) are the published protocol.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tendon_rl.envs.model import PUBLISHED_STIFFNESS
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    module: str  # where run(cfg) lives
+    runs: int  # Monte Carlo runs by default
+    stiffness: tuple[float, ...]  # stiffness values by default, N/m
+    figure: str  # what it reproduces
+    stiffness_meaning: str = "the stiffness values swept, N/m"
+    stiffness_count: int | None = None  # exactly this many values, if fixed
+
+
+EXPERIMENTS = {
+    e.name: e
+    for e in (
+        Experiment("stiffness_sweep", "tendon_rl.experiments.stiffness_sweep", 50, PUBLISHED_STIFFNESS,
+                   "paper Figs. 2 and 3"),
+        Experiment("adaptation", "tendon_rl.experiments.adaptation", 50, (7000.0, 1000.0),
+                   "paper Fig. 4", stiffness_meaning="[A, B]: the stiffness before and after the change, N/m",
+                   stiffness_count=2),
+    )
+}

@@ -1,0 +1,1043 @@
+"""Statistics, figures and a Markdown report from a tidy results table.
+
+The experiments (``shared/spec/experiments.md``) write one value per row, with the
+columns of :data:`REQUIRED_COLUMNS`::
+
+    experiment, condition, stiffness, run, task, step, joint, metric, value
+
+* ``stiffness_sweep`` (paper Figs. 2 and 3): ``train_mse`` / ``val_mse`` per epoch
+  (``step`` = 1..20, ``task`` = ``joint`` = ""), and ``rmse`` per task (``cyclical``,
+  ``p2p``) and joint (``hip``, ``knee``, ``mean``) at ``step`` = 0; ``condition`` = "".
+* ``adaptation`` (paper Fig. 4): ``rmse`` per task and joint at ``step`` = attempt
+  0..5, ``condition`` in ``A_A, A_B, B_A, B_B`` (babbled on, runs on); ``stiffness`` is
+  the stiffness the map runs on.
+
+Runs are paired: run *i* used the same random streams at every stiffness and in every
+condition, so comparisons between stiffness values (or conditions) are made run by run.
+
+Public functions:
+
+* :func:`read_results`, :func:`validate_results`: load / check a table (dtypes, NaN).
+* :func:`bootstrap_ci`, :func:`paired_bootstrap_ci`, :func:`wilcoxon_p`: statistics.
+* :func:`summarize`: n, mean, std, 95 % CI per cell.
+* :func:`paired_comparisons`: each K against the lowest and highest K; changed against
+  unchanged stiffness in the adaptation experiment.
+* :func:`evaluate_claims`: the paper's claims 1-3 as HOLDS / DOES NOT HOLD /
+  NOT TESTABLE, with the rule and the numbers behind each verdict.
+* :func:`make_figures`, :func:`write_report`: PNG figures and ``report.md``.
+
+Command line: ``python -m tendon_rl.report results.csv OUT_DIR [--title TITLE]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import os
+import re
+import tempfile
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+
+# --------------------------------------------------------------------------------------
+# Table layout
+# --------------------------------------------------------------------------------------
+
+REQUIRED_COLUMNS: tuple[str, ...] = (
+    "experiment", "condition", "stiffness", "run", "task", "step", "joint", "metric", "value",
+)
+STRING_COLUMNS: tuple[str, ...] = ("experiment", "condition", "task", "joint", "metric")
+INT_COLUMNS: tuple[str, ...] = ("run", "step")
+FLOAT_COLUMNS: tuple[str, ...] = ("stiffness", "value")
+#: The cell of :func:`summarize`: everything but ``run`` and ``value``.
+CELL_KEYS: tuple[str, ...] = ("experiment", "condition", "stiffness", "task", "joint", "metric", "step")
+#: What identifies one row; a table may hold each key once.
+ROW_KEYS: tuple[str, ...] = CELL_KEYS + ("run",)
+
+SWEEP = "stiffness_sweep"
+ADAPTATION = "adaptation"
+TASK_ORDER = ("cyclical", "p2p")
+JOINT_ORDER = ("hip", "knee", "mean")
+CONDITION_ORDER = ("A_A", "A_B", "B_B", "B_A")
+#: The range of K the paper calls "mid-range" (claim 2), N/m, both ends included.
+MID_RANGE = (2000.0, 10000.0)
+#: Claim 3: the changed map is "about" the unchanged one if |difference| is at most this
+#: fraction of the unchanged map's mean error (or the paired CI contains 0).
+ADAPTATION_TOLERANCE = 0.10
+
+HOLDS, FAILS, NOT_TESTABLE = "HOLDS", "DOES NOT HOLD", "NOT TESTABLE"
+
+
+def _rows_text(index: Iterable, limit: int = 8) -> str:
+    idx = list(index)
+    shown = ", ".join(str(i) for i in idx[:limit])
+    return shown + (f", ... ({len(idx)} in all)" if len(idx) > limit else "")
+
+
+def validate_results(df: pd.DataFrame) -> pd.DataFrame:
+    """Check a results table and return a normalised copy.
+
+    Returns a copy holding exactly :data:`REQUIRED_COLUMNS` (extra columns are dropped)
+    with ``stiffness``/``value`` float, ``run``/``step`` int and the other columns str.
+
+    Raises ``ValueError`` naming the problem when: columns are missing; the table is
+    empty; a string column holds NaN/None (an empty field must be ""); a numeric column
+    holds something that is not a number, NaN, +-inf or an empty field (the message names the column,
+    the metrics concerned and the row indices); ``run``/``step`` are not integers; or a
+    (experiment, condition, stiffness, run, task, step, joint, metric) key repeats.
+    """
+    if not isinstance(df, pd.DataFrame):
+        raise ValueError(f"expected a pandas DataFrame, got {type(df).__name__}")
+    missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(
+            f"results table is missing required column(s): {', '.join(missing)} "
+            f"(required: {', '.join(REQUIRED_COLUMNS)})")
+    if len(df) == 0:
+        raise ValueError("results table has no rows")
+    out = df.loc[:, list(REQUIRED_COLUMNS)].copy()
+
+    metric_text = out["metric"].astype(object)
+
+    for col in STRING_COLUMNS:
+        bad = out[col].isna()
+        if bad.any():
+            raise ValueError(
+                f"column {col!r} has {int(bad.sum())} NaN/None value(s) at row(s) "
+                f"{_rows_text(out.index[bad])}; empty fields must be the empty string \"\" "
+                f"(read CSVs with read_results, or pandas.read_csv(..., keep_default_na=False))")
+        out[col] = out[col].astype(str)
+
+    for col in FLOAT_COLUMNS + INT_COLUMNS:
+        raw = out[col]
+        num = pd.to_numeric(raw, errors="coerce")
+        not_number = num.isna() & ~_is_nan_like(raw)
+        if not_number.any():
+            raise ValueError(
+                f"column {col!r} has value(s) that are not numbers at row(s) "
+                f"{_rows_text(out.index[not_number])}: "
+                f"{sorted(set(map(str, raw[not_number])))[:5]}")
+        arr = num.to_numpy(dtype=float)
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            metrics = sorted(set(map(str, metric_text[bad])))
+            raise ValueError(
+                f"column {col!r} has {int(bad.sum())} NaN/inf/missing value(s) "
+                f"(metric(s): {', '.join(metrics)}; row(s): {_rows_text(out.index[bad])})")
+        if col in INT_COLUMNS:
+            frac = arr != np.round(arr)
+            if frac.any():
+                raise ValueError(
+                    f"column {col!r} must hold integers; row(s) {_rows_text(out.index[frac])} do not")
+            out[col] = arr.astype(np.int64)
+        else:
+            out[col] = arr.astype(np.float64)
+
+    dup = out.duplicated(list(ROW_KEYS), keep=False)
+    if dup.any():
+        raise ValueError(
+            f"{int(dup.sum())} rows repeat the key ({', '.join(ROW_KEYS)}) at row(s) "
+            f"{_rows_text(out.index[dup])}; each value must appear once")
+    return out
+
+
+def _is_nan_like(s: pd.Series) -> pd.Series:
+    """True where a raw entry is missing: float NaN/None, an empty field or the text 'nan'."""
+    return s.isna() | s.astype(str).str.strip().str.lower().isin(["", "nan", "-nan", "+nan"])
+
+
+def read_results(path: str | os.PathLike) -> pd.DataFrame:
+    """Load a ``results.csv`` (as written by ``df.to_csv(index=False)``) and validate it.
+
+    Empty fields stay empty strings (``keep_default_na=False``); ``stiffness`` and
+    ``value`` become float, ``run`` and ``step`` int. The same checks as
+    :func:`validate_results` apply (row numbers in messages are 0-based data rows).
+    """
+    df = pd.read_csv(path, dtype=str, keep_default_na=False)
+    df.columns = [c.strip() for c in df.columns]
+    return validate_results(df)
+
+
+# --------------------------------------------------------------------------------------
+# Statistics
+# --------------------------------------------------------------------------------------
+
+def _as_1d(values) -> np.ndarray:
+    arr = np.asarray(values, dtype=float).ravel()
+    if arr.size == 0:
+        raise ValueError("need at least one value")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("values must be finite (no NaN/inf)")
+    return arr
+
+
+def bootstrap_ci(values, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of the mean.
+
+    Draws ``n_boot`` resamples (with replacement, same size) with
+    ``numpy.random.default_rng(seed)``, so the result is a function of the inputs and the
+    seed. One value (or all values equal) gives ``(mean, mean)``.
+    """
+    arr = _as_1d(values)
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if n_boot < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
+    mean = float(arr.mean())
+    if arr.size == 1 or np.all(arr == arr[0]):
+        return mean, mean
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, arr.size, size=(n_boot, arr.size))
+    means = arr[idx].mean(axis=1)
+    alpha = 1.0 - level
+    lo, hi = np.quantile(means, [alpha / 2.0, 1.0 - alpha / 2.0])
+    return float(lo), float(hi)
+
+
+def paired_bootstrap_ci(a, b, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap CI of the mean paired difference ``a - b`` (same length, paired by position)."""
+    a, b = _as_1d(a), _as_1d(b)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples must have the same length, got {a.size} and {b.size}")
+    return bootstrap_ci(a - b, n_boot=n_boot, level=level, seed=seed)
+
+
+def wilcoxon_p(diffs) -> tuple[float, str]:
+    """Two-sided Wilcoxon signed-rank p-value of paired differences, and a note.
+
+    With fewer than 2 pairs, or all differences zero, the test is undefined: returns
+    ``(1.0, reason)``. Never returns NaN.
+    """
+    d = np.asarray(diffs, dtype=float).ravel()
+    if d.size < 2:
+        return 1.0, f"p set to 1: n = {d.size} < 2 pairs"
+    if np.all(d == 0):
+        return 1.0, "p set to 1: all differences are zero"
+    from scipy import stats
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            p = float(stats.wilcoxon(d).pvalue)
+        except ValueError as exc:  # e.g. too few non-zero differences
+            return 1.0, f"p set to 1: Wilcoxon test undefined ({exc})"
+    if not math.isfinite(p):
+        return 1.0, "p set to 1: Wilcoxon test undefined"
+    return p, ""
+
+
+def summarize(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Per cell (experiment, condition, stiffness, task, joint, metric, step): statistics over runs.
+
+    Columns: the cell keys, then ``n`` (runs), ``mean``, ``std`` (ddof = 1; 0 when
+    n = 1), ``ci_lo``, ``ci_hi`` (percentile bootstrap of the mean, see
+    :func:`bootstrap_ci`; ``(mean, mean)`` when n = 1). Contains no NaN.
+    """
+    df = validate_results(df)
+    rows = []
+    for key, g in df.groupby(list(CELL_KEYS), sort=True):
+        v = g["value"].to_numpy(dtype=float)
+        n = v.size
+        std = float(v.std(ddof=1)) if n > 1 else 0.0
+        lo, hi = bootstrap_ci(v, n_boot=n_boot, level=level, seed=seed)
+        rows.append((*key, n, float(v.mean()), std, lo, hi))
+    out = pd.DataFrame(rows, columns=list(CELL_KEYS) + ["n", "mean", "std", "ci_lo", "ci_hi"])
+    return out.reset_index(drop=True)
+
+
+def _spearman(x, y) -> tuple[float, float, str]:
+    """Spearman rho and p; (0, 1, note) where undefined (constant input), never NaN."""
+    from scipy import stats
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size < 3:
+        return 0.0, 1.0, "undefined with fewer than 3 points (set to rho = 0, p = 1)"
+    if np.all(y == y[0]) or np.all(x == x[0]):
+        return 0.0, 1.0, "undefined for constant input (set to rho = 0, p = 1)"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = stats.spearmanr(x, y)
+    rho, p = float(res.statistic), float(res.pvalue)
+    if not (math.isfinite(rho) and math.isfinite(p)):
+        return 0.0, 1.0, "undefined (set to rho = 0, p = 1)"
+    return rho, p, ""
+
+
+# --------------------------------------------------------------------------------------
+# Selections
+# --------------------------------------------------------------------------------------
+
+def _ordered(values: Iterable[str], order: Sequence[str]) -> list[str]:
+    vals = set(values)
+    return [v for v in order if v in vals] + sorted(vals - set(order))
+
+
+def _rmse_mean_joint(df: pd.DataFrame, experiment: str) -> pd.DataFrame:
+    """RMSE rows of one experiment for the joint mean.
+
+    Uses the ``joint == "mean"`` rows; where a (condition, stiffness, run, task, step)
+    has no such row but has both ``hip`` and ``knee``, their average is used.
+    """
+    r = df[(df["experiment"] == experiment) & (df["metric"] == "rmse")]
+    keys = ["condition", "stiffness", "run", "task", "step"]
+    mean_rows = r[r["joint"] == "mean"]
+    per_joint = r[r["joint"].isin(["hip", "knee"])]
+    if len(per_joint):
+        counts = per_joint.groupby(keys)["joint"].nunique()
+        derived = per_joint.groupby(keys)["value"].mean()[counts == 2].reset_index()
+        have = set(map(tuple, mean_rows[keys].itertuples(index=False, name=None)))
+        derived = derived[[tuple(t) not in have for t in derived[keys].itertuples(index=False, name=None)]]
+        if len(derived):
+            derived = derived.assign(experiment=experiment, metric="rmse", joint="mean")
+            mean_rows = pd.concat([mean_rows, derived[mean_rows.columns]], ignore_index=True)
+    return mean_rows.reset_index(drop=True)
+
+
+def _paired(a: pd.Series, b: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+    """Values of two run-indexed series on the runs both have, in run order."""
+    common = a.index.intersection(b.index).sort_values()
+    return a.loc[common].to_numpy(float), b.loc[common].to_numpy(float)
+
+
+@dataclass
+class _Diff:
+    n: int
+    mean_a: float
+    mean_b: float
+    mean_diff: float
+    ci_lo: float
+    ci_hi: float
+    p: float
+    note: str
+
+
+def _compare(a: np.ndarray, b: np.ndarray, n_boot: int, level: float, seed: int) -> _Diff:
+    if a.size == 0:
+        raise ValueError("no paired runs")
+    d = a - b
+    lo, hi = bootstrap_ci(d, n_boot=n_boot, level=level, seed=seed)
+    p, note = wilcoxon_p(d)
+    return _Diff(a.size, float(a.mean()), float(b.mean()), float(d.mean()), lo, hi, p, note)
+
+
+COMPARISON_COLUMNS = [
+    "experiment", "task", "joint", "step", "a", "b", "n", "mean_a", "mean_b",
+    "mean_diff", "ci_lo", "ci_hi", "p_wilcoxon", "note",
+]
+
+
+def paired_comparisons(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Run-paired comparisons of RMSE (joint mean); difference = ``a - b``.
+
+    * stiffness_sweep, per task: every K against the lowest K in the table (K = 0 in the
+      published sweep) and against the highest K (``a`` = "K=<k>", ``b`` = "K=<ref>").
+    * adaptation, per task and attempt: ``A_B`` vs ``B_B`` (both run on B) and ``B_A`` vs
+      ``A_A`` (both run on A).
+
+    Only runs present in both ``a`` and ``b`` are used. Columns:
+    :data:`COMPARISON_COLUMNS` (``p_wilcoxon`` is the Wilcoxon signed-rank p; ``note``
+    says when it was set to 1 because the test is undefined). No NaN.
+    """
+    df = validate_results(df)
+    rows = []
+    sweep = _rmse_mean_joint(df, SWEEP)
+    if len(sweep):
+        ks = sorted(sweep["stiffness"].unique())
+        for task in _ordered(sweep["task"].unique(), TASK_ORDER):
+            t = sweep[sweep["task"] == task]
+            by_k = {k: t[t["stiffness"] == k].set_index("run")["value"] for k in ks}
+            for ref in dict.fromkeys([ks[0], ks[-1]]):
+                for k in ks:
+                    if k == ref:
+                        continue
+                    a, b = _paired(by_k[k], by_k[ref])
+                    if a.size == 0:
+                        continue
+                    c = _compare(a, b, n_boot, level, seed)
+                    rows.append([SWEEP, task, "mean", 0, f"K={_fk(k)}", f"K={_fk(ref)}", c.n, c.mean_a,
+                                 c.mean_b, c.mean_diff, c.ci_lo, c.ci_hi, c.p, c.note])
+    adapt = _rmse_mean_joint(df, ADAPTATION)
+    if len(adapt):
+        for task in _ordered(adapt["task"].unique(), TASK_ORDER):
+            t = adapt[adapt["task"] == task]
+            for step in sorted(t["step"].unique()):
+                s = t[t["step"] == step]
+                for ca, cb in (("A_B", "B_B"), ("B_A", "A_A")):
+                    sa = s[s["condition"] == ca].set_index("run")["value"]
+                    sb = s[s["condition"] == cb].set_index("run")["value"]
+                    a, b = _paired(sa, sb)
+                    if a.size == 0:
+                        continue
+                    c = _compare(a, b, n_boot, level, seed)
+                    rows.append([ADAPTATION, task, "mean", int(step), ca, cb, c.n, c.mean_a, c.mean_b,
+                                 c.mean_diff, c.ci_lo, c.ci_hi, c.p, c.note])
+    return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)
+
+
+# --------------------------------------------------------------------------------------
+# Claims
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class Check:
+    """One testable part of a claim: the rule, its verdict and the numbers behind it."""
+
+    name: str
+    statement: str
+    rule: str
+    verdict: str
+    evidence: list[str] = field(default_factory=list)
+    reason: str = ""  # why NOT TESTABLE
+    decisive: bool = True  # False: reported, but does not enter the claim's verdict
+
+
+@dataclass
+class Claim:
+    """A claim of the paper with its checks. ``verdict``: HOLDS, DOES NOT HOLD or NOT TESTABLE."""
+
+    id: str
+    statement: str
+    figure: str
+    checks: list[Check]
+
+    @property
+    def verdict(self) -> str:
+        """DOES NOT HOLD if a decisive check fails; NOT TESTABLE if none could be tested; else HOLDS."""
+        dec = [c for c in self.checks if c.decisive]
+        if any(c.verdict == FAILS for c in dec):
+            return FAILS
+        if all(c.verdict == NOT_TESTABLE for c in dec):
+            return NOT_TESTABLE
+        return HOLDS
+
+    @property
+    def untested(self) -> list[Check]:
+        return [c for c in self.checks if c.decisive and c.verdict == NOT_TESTABLE]
+
+
+def _untestable(name, statement, rule, reason, decisive=True) -> Check:
+    return Check(name, statement, rule, NOT_TESTABLE, [], reason, decisive)
+
+
+def _claim1(df: pd.DataFrame, n_boot: int, level: float, seed: int) -> Claim:
+    statement = "Higher K starts with a larger training MSE but ends with a smaller one."
+    rule = ("Over the K values in the table, take the mean (over runs) training MSE at the "
+            "first and at the last epoch. HOLDS if the Spearman correlation between K and "
+            "that mean is > 0 at the first epoch and < 0 at the last epoch, AND the highest K "
+            "has a larger mean than the lowest K at the first epoch and a smaller one at the "
+            "last epoch. p-values and paired CIs are reported, not required.")
+    t = df[(df["experiment"] == SWEEP) & (df["metric"] == "train_mse")]
+    ks = sorted(t["stiffness"].unique()) if len(t) else []
+    steps = sorted(t["step"].unique()) if len(t) else []
+    if not len(t):
+        chk = _untestable("1", statement, rule, "no train_mse rows in the stiffness sweep")
+    elif len(ks) < 3:
+        chk = _untestable("1", statement, rule, f"needs at least 3 stiffness values, the table has {len(ks)}")
+    elif len(steps) < 2:
+        chk = _untestable("1", statement, rule, f"needs at least 2 epochs, the table has {len(steps)}")
+    else:
+        first, last = steps[0], steps[-1]
+        ev, ok = [], True
+        for label, step, want in (("first", first, +1), ("last", last, -1)):
+            s = t[t["step"] == step]
+            means = s.groupby("stiffness")["value"].mean().reindex(ks)
+            present = means.dropna()
+            rho, p, note = _spearman(present.index.to_numpy(), present.to_numpy())
+            sign_ok = rho > 0 if want > 0 else rho < 0
+            lo_k, hi_k = ks[0], ks[-1]
+            a, b = _paired(s[s["stiffness"] == hi_k].set_index("run")["value"],
+                           s[s["stiffness"] == lo_k].set_index("run")["value"])
+            if a.size == 0:
+                ends_ok = False
+                ends_txt = f"no run has both K = {_fk(lo_k)} and K = {_fk(hi_k)} at this epoch"
+            else:
+                c = _compare(a, b, n_boot, level, seed)
+                ends_ok = c.mean_diff > 0 if want > 0 else c.mean_diff < 0
+                ends_txt = (f"K = {_fk(hi_k)} minus K = {_fk(lo_k)}: {_f(c.mean_diff)} "
+                            f"[{_f(c.ci_lo)}, {_f(c.ci_hi)}] (n = {c.n}, Wilcoxon {_pv(c.p)})"
+                            + (f"; {c.note}" if c.note else ""))
+            ok &= bool(sign_ok and ends_ok)
+            want_txt = "> 0" if want > 0 else "< 0"
+            ev.append(f"{label} epoch ({int(step)}): Spearman rho(K, mean train MSE) = {_f(rho, 3)} "
+                      f"({_pv(p)}{'; ' + note if note else ''}), required {want_txt}: "
+                      f"{'yes' if sign_ok else 'no'}; {ends_txt}, required {want_txt}: "
+                      f"{'yes' if ends_ok else 'no'}")
+            ev.append(f"{label} epoch ({int(step)}) mean train MSE by K: "
+                      + ", ".join(f"{_fk(k)}: {_f(v)}" for k, v in present.items()))
+        chk = Check("1", statement, rule, HOLDS if ok else FAILS, ev)
+    return Claim("1", statement, "Fig. 2", [chk])
+
+
+def _claim2(df: pd.DataFrame, n_boot: int, level: float, seed: int) -> Claim:
+    statement = ("Mid-range K (about 2k-10k N/m) gives lower RMSE than K = 0 or very high K; "
+                 "the effect is stronger for point-to-point.")
+    lo_mid, hi_mid = MID_RANGE
+    rule_a = (f"Per task, RMSE of the joint mean. Mid-range = the K values in the table within "
+              f"[{_fk(lo_mid)}, {_fk(hi_mid)}] N/m; each run's mid-range RMSE is its mean over "
+              f"those K. Requires a lowest K below {_fk(lo_mid)} and a highest K above "
+              f"{_fk(hi_mid)}. HOLDS if, for every task, the mean mid-range RMSE is lower than "
+              f"at the lowest K and lower than at the highest K, with the run-paired 95% "
+              f"bootstrap CI of both differences (mid minus end) entirely below 0.")
+    rule_b = ("Relative improvement of mid-range over the lowest K, "
+              "(mean RMSE at lowest K - mean mid-range RMSE) / mean RMSE at lowest K, "
+              "is larger for p2p than for cyclical. Requires both tasks.")
+    st_a = "Mid-range K gives lower RMSE than the lowest and the highest K (every task)."
+    st_b = "The improvement is stronger for point-to-point than for cyclical."
+    r = _rmse_mean_joint(df, SWEEP)
+    ks = sorted(r["stiffness"].unique()) if len(r) else []
+    reason = ""
+    if not len(r):
+        reason = "no rmse rows in the stiffness sweep"
+    elif len(ks) < 3:
+        reason = f"needs at least 3 stiffness values, the table has {len(ks)}"
+    else:
+        k_lo, k_hi = ks[0], ks[-1]
+        mid = [k for k in ks if lo_mid <= k <= hi_mid and k not in (k_lo, k_hi)]
+        if not k_lo < lo_mid:
+            reason = f"the lowest K in the table ({_fk(k_lo)}) is not below the mid-range"
+        elif not k_hi > hi_mid:
+            reason = f"the highest K in the table ({_fk(k_hi)}) is not above the mid-range"
+        elif not mid:
+            reason = f"no K value in the mid-range [{_fk(lo_mid)}, {_fk(hi_mid)}]"
+    if reason:
+        return Claim("2", statement, "Fig. 3", [_untestable("2a", st_a, rule_a, reason),
+                                                  _untestable("2b", st_b, rule_b, reason)])
+
+    ev_a, ok_a, rel = [f"mid-range K: {', '.join(_fk(k) for k in mid)} N/m; lowest K {_fk(k_lo)}, "
+                       f"highest K {_fk(k_hi)}"], True, {}
+    for task in _ordered(r["task"].unique(), TASK_ORDER):
+        t = r[r["task"] == task]
+        wide = t.pivot_table(index="run", columns="stiffness", values="value", aggfunc="first")
+        need = [k_lo, k_hi] + mid
+        wide = wide[[k for k in need if k in wide.columns]].dropna()
+        if len(wide) == 0 or not all(k in wide.columns for k in need):
+            ev_a.append(f"{task}: no run has RMSE at all of these K values; counted as failing")
+            ok_a = False
+            continue
+        midv = wide[mid].mean(axis=1).to_numpy()
+        task_ok = True
+        for end_name, k_end in (("lowest", k_lo), ("highest", k_hi)):
+            c = _compare(midv, wide[k_end].to_numpy(), n_boot, level, seed)
+            good = c.mean_diff < 0 and c.ci_hi < 0
+            task_ok &= good
+            ev_a.append(f"{task}: mid-range {_f(c.mean_a)} vs K = {_fk(k_end)} ({end_name}) "
+                        f"{_f(c.mean_b)}; paired difference {_f(c.mean_diff)} "
+                        f"[{_f(c.ci_lo)}, {_f(c.ci_hi)}] (n = {c.n}, Wilcoxon {_pv(c.p)}"
+                        f"{'; ' + c.note if c.note else ''}): {'lower' if good else 'not lower'}")
+            if end_name == "lowest":
+                rel[task] = (c.mean_b - c.mean_a) / c.mean_b if c.mean_b != 0 else 0.0
+        ok_a &= task_ok
+    chk_a = Check("2a", st_a, rule_a, HOLDS if ok_a else FAILS, ev_a)
+    if "p2p" in rel and "cyclical" in rel:
+        ok_b = rel["p2p"] > rel["cyclical"]
+        chk_b = Check("2b", st_b, rule_b, HOLDS if ok_b else FAILS,
+                      [f"relative improvement vs K = {_fk(k_lo)}: p2p {_pct(rel['p2p'])}, "
+                       f"cyclical {_pct(rel['cyclical'])}"])
+    else:
+        chk_b = _untestable("2b", st_b, rule_b, "needs RMSE for both the cyclical and the p2p task, "
+                            f"the table has: {', '.join(sorted(r['task'].unique()))}")
+    return Claim("2", statement, "Fig. 3", [chk_a, chk_b])
+
+
+def _claim3(df: pd.DataFrame, n_boot: int, level: float, seed: int) -> Claim:
+    statement = ("After a stiffness change the map adapts within 5 refinements to about the error "
+                 "of a map that never saw a change.")
+    tol = ADAPTATION_TOLERANCE
+    rule_a = (f"Per task, RMSE of the joint mean at the last attempt. Pairs: A_B vs B_B (both run "
+              f"on B) and B_A vs A_A (both run on A), paired by run. A pair is within tolerance if "
+              f"the paired 95% bootstrap CI of (changed - unchanged) contains 0, or "
+              f"|mean difference| <= {tol:.0%} of the unchanged condition's mean RMSE. HOLDS if "
+              f"every pair present is within tolerance.")
+    rule_b = ("In the changed conditions (A_B, B_A), the mean RMSE at the last attempt is lower "
+              "than at attempt 0 (paired CI of last - first reported). Reported alongside; it "
+              "does not enter the verdict.")
+    st_a = "At the last attempt the changed maps are within tolerance of the unchanged maps."
+    st_b = "The error of the changed maps decreased from attempt 0 to the last attempt."
+    r = _rmse_mean_joint(df, ADAPTATION)
+    if not len(r):
+        reason = "no rmse rows in the adaptation experiment"
+        return Claim("3", statement, "Fig. 4", [_untestable("3a", st_a, rule_a, reason),
+                                                  _untestable("3b", st_b, rule_b, reason, decisive=False)])
+    ev_a, ev_b = [], []
+    tested_a = tested_b = 0
+    ok_a = ok_b = True
+    for task in _ordered(r["task"].unique(), TASK_ORDER):
+        t = r[r["task"] == task]
+        steps = sorted(t["step"].unique())
+        first, last = steps[0], steps[-1]
+        s = t[t["step"] == last]
+        for ca, cb in (("A_B", "B_B"), ("B_A", "A_A")):
+            sa = s[s["condition"] == ca].set_index("run")["value"]
+            sb = s[s["condition"] == cb].set_index("run")["value"]
+            a, b = _paired(sa, sb)
+            if a.size == 0:
+                ev_a.append(f"{task}, {ca} vs {cb}: not testable (no paired runs at attempt {int(last)})")
+                continue
+            tested_a += 1
+            c = _compare(a, b, n_boot, level, seed)
+            ci0 = c.ci_lo <= 0 <= c.ci_hi
+            rel = abs(c.mean_diff) / abs(c.mean_b) if c.mean_b != 0 else (0.0 if c.mean_diff == 0 else math.inf)
+            within = ci0 or rel <= tol
+            ok_a &= within
+            rel_txt = _pct(rel) if math.isfinite(rel) else "unbounded (unchanged mean is 0)"
+            ev_a.append(f"{task}, attempt {int(last)}: {ca} {_f(c.mean_a)} vs {cb} {_f(c.mean_b)}; "
+                        f"difference {_f(c.mean_diff)} [{_f(c.ci_lo)}, {_f(c.ci_hi)}] "
+                        f"(n = {c.n}, Wilcoxon {_pv(c.p)}{'; ' + c.note if c.note else ''}); "
+                        f"CI contains 0: {'yes' if ci0 else 'no'}; |difference| = {rel_txt} of {cb}: "
+                        f"{'within tolerance' if within else 'outside tolerance'}")
+        for ca in ("A_B", "B_A"):
+            sc = t[t["condition"] == ca]
+            s0 = sc[sc["step"] == first].set_index("run")["value"]
+            s1 = sc[sc["step"] == last].set_index("run")["value"]
+            a, b = _paired(s1, s0)
+            if a.size == 0 or first == last:
+                ev_b.append(f"{task}, {ca}: not testable (needs attempts {int(first)} and a later one)")
+                continue
+            tested_b += 1
+            c = _compare(a, b, n_boot, level, seed)
+            dec = c.mean_a < c.mean_b
+            ok_b &= dec
+            ev_b.append(f"{task}, {ca}: attempt {int(first)} {_f(c.mean_b)} -> attempt {int(last)} "
+                        f"{_f(c.mean_a)}; change {_f(c.mean_diff)} [{_f(c.ci_lo)}, {_f(c.ci_hi)}] "
+                        f"(n = {c.n}, Wilcoxon {_pv(c.p)}{'; ' + c.note if c.note else ''}): "
+                        f"{'decreased' if dec else 'did not decrease'}")
+    conds = ", ".join(_ordered(r["condition"].unique(), CONDITION_ORDER))
+    if tested_a:
+        chk_a = Check("3a", st_a, rule_a, HOLDS if ok_a else FAILS, ev_a)
+    else:
+        chk_a = _untestable("3a", st_a, rule_a, f"no changed/unchanged pair of conditions with paired runs "
+                            f"(conditions present: {conds})")
+    if tested_b:
+        chk_b = Check("3b", st_b, rule_b, HOLDS if ok_b else FAILS, ev_b, decisive=False)
+    else:
+        chk_b = _untestable("3b", st_b, rule_b, f"no changed condition with a first and a later attempt "
+                            f"(conditions present: {conds})", decisive=False)
+    return Claim("3", statement, "Fig. 4", [chk_a, chk_b])
+
+
+def evaluate_claims(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> list[Claim]:
+    """The paper's claims whose experiment is in the table.
+
+    stiffness_sweep rows -> claims 1 (Fig. 2) and 2 (Fig. 3); adaptation rows -> claim 3
+    (Fig. 4). A claim whose data is incomplete is NOT TESTABLE, with the reason. The rules
+    are in each :class:`Check`'s ``rule`` (and in report.md).
+    """
+    df = validate_results(df)
+    exps = set(df["experiment"].unique())
+    claims = []
+    if SWEEP in exps:
+        claims += [_claim1(df, n_boot, level, seed), _claim2(df, n_boot, level, seed)]
+    if ADAPTATION in exps:
+        claims.append(_claim3(df, n_boot, level, seed))
+    return claims
+
+
+# --------------------------------------------------------------------------------------
+# Formatting
+# --------------------------------------------------------------------------------------
+
+def _fk(k: float) -> str:
+    """A stiffness as written in the report: 7000, 0, 12.5."""
+    k = float(k)
+    return str(int(k)) if k.is_integer() else f"{k:g}"
+
+
+def _f(x: float, digits: int = 4) -> str:
+    x = float(x)
+    if not math.isfinite(x):  # never expected: inputs are validated
+        raise RuntimeError(f"non-finite number {x!r} reached the report")
+    return f"{x:.{digits}g}"
+
+
+def _fp(p: float) -> str:
+    return "< 1e-4" if p < 1e-4 else f"{p:.3g}"
+
+
+def _pv(p: float) -> str:
+    """A p-value in prose: 'p = 0.0312' or 'p < 1e-4'."""
+    return "p < 1e-4" if p < 1e-4 else f"p = {p:.3g}"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def _cell(row) -> str:
+    return f"{_f(row['mean'])} ± {_f(row['std'], 3)} [{_f(row['ci_lo'])}, {_f(row['ci_hi'])}]"
+
+
+def _md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return lines
+
+
+# --------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, then ``os.replace`` it into place."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _save_fig(fig, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    _atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _k_colors(ks: Sequence[float]):
+    import matplotlib
+
+    cmap = matplotlib.colormaps["viridis"]
+    n = len(ks)
+    return {k: cmap(i / max(n - 1, 1) * 0.9) for i, k in enumerate(ks)}  # by rank: K is uneven
+
+
+def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataFrame | None = None) -> list[Path]:
+    """Write the figures whose data is in the table; returns their paths.
+
+    * ``fig2_training_mse.png``: mean training MSE per epoch, one line per K, shaded 95%
+      bootstrap CI; log y-axis when all values are positive.
+    * ``fig3_rmse.png``: one figure, one panel per task: box plots over runs of the RMSE
+      (joint mean) per K.
+    * ``fig4_adaptation_<task>.png``: per task, mean RMSE (joint mean) vs attempt per
+      condition with 95% CI error bars.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (matplotlib.ticker.MaxNLocator)
+
+    df = validate_results(df)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(df) if summary is None else summary
+    paths: list[Path] = []
+
+    # Fig. 2
+    s2 = summary[(summary["experiment"] == SWEEP) & (summary["metric"] == "train_mse")]
+    if len(s2):
+        ks = sorted(s2["stiffness"].unique())
+        colors = _k_colors(ks)
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for k in ks:
+            g = s2[s2["stiffness"] == k].sort_values("step")
+            ax.plot(g["step"], g["mean"], color=colors[k], lw=1.8, marker="o", ms=3, label=f"K = {_fk(k)}")
+            ax.fill_between(g["step"], g["ci_lo"], g["ci_hi"], color=colors[k], alpha=0.2, lw=0)
+        if (s2[["mean", "ci_lo", "ci_hi"]].to_numpy() > 0).all():
+            ax.set_yscale("log")
+        n_runs = int(s2["n"].max())
+        ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(integer=True))
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("training MSE (activation², mean over minibatches)")
+        ax.set_title(f"Training MSE of the inverse map per epoch (mean over up to {n_runs} runs, 95% CI)")
+        ax.legend(title="stiffness (N/m)", fontsize=8, title_fontsize=8, ncol=1 if len(ks) <= 10 else 2,
+                  loc="center left", bbox_to_anchor=(1.01, 0.5))
+        ax.grid(alpha=0.3, which="both")
+        paths.append(_save_fig(fig, out_dir / "fig2_training_mse.png"))
+
+    # Fig. 3
+    r3 = _rmse_mean_joint(df, SWEEP)
+    if len(r3):
+        tasks = _ordered(r3["task"].unique(), TASK_ORDER)
+        ks = sorted(r3["stiffness"].unique())
+        colors = _k_colors(ks)
+        fig, axes = plt.subplots(1, len(tasks), figsize=(max(5.0, 0.55 * len(ks) + 2) * len(tasks), 4.5),
+                                 squeeze=False)
+        for ax, task in zip(axes[0], tasks):
+            t = r3[r3["task"] == task]
+            data = [t[t["stiffness"] == k]["value"].to_numpy() for k in ks]
+            pos = [i for i, d in enumerate(data) if d.size]
+            bp = ax.boxplot([data[i] for i in pos], positions=pos, widths=0.6, patch_artist=True,
+                            medianprops={"color": "black"})
+            for patch, i in zip(bp["boxes"], pos):
+                patch.set_facecolor(colors[ks[i]])
+                patch.set_alpha(0.7)
+            ax.set_xticks(range(len(ks)), [_fk(k) for k in ks], rotation=45)
+            ax.set_xlabel("tendon stiffness K (N/m)")
+            ax.set_ylabel("RMSE (rad), mean of hip and knee")
+            ax.set_title(f"{task}: tracking error per K")
+            ax.grid(alpha=0.3, axis="y")
+        fig.tight_layout()
+        paths.append(_save_fig(fig, out_dir / "fig3_rmse.png"))
+
+    # Fig. 4
+    s4 = _rmse_mean_joint(df, ADAPTATION)
+    if len(s4):
+        s4sum = summarize(s4)
+        conds = _ordered(s4sum["condition"].unique(), CONDITION_ORDER)
+        style = {"A_A": ("tab:blue", "-", "o"), "A_B": ("tab:orange", "--", "s"),
+                 "B_B": ("tab:green", "-", "^"), "B_A": ("tab:red", "--", "D")}
+        kmap = s4.groupby("condition")["stiffness"].first()
+        for task in _ordered(s4sum["task"].unique(), TASK_ORDER):
+            t = s4sum[s4sum["task"] == task]
+            fig, ax = plt.subplots(figsize=(6.5, 4.5))
+            for j, cond in enumerate(conds):
+                g = t[t["condition"] == cond].sort_values("step")
+                if not len(g):
+                    continue
+                color, ls, marker = style.get(cond, (None, "-", "o"))
+                x = g["step"].to_numpy() + (j - (len(conds) - 1) / 2) * 0.06
+                yerr = np.vstack([g["mean"] - g["ci_lo"], g["ci_hi"] - g["mean"]]).clip(min=0)
+                ax.errorbar(x, g["mean"], yerr=yerr, color=color, ls=ls, marker=marker, capsize=3,
+                            label=f"{cond} (runs on K = {_fk(kmap[cond])} N/m)")
+            ax.set_xlabel("attempt (0 = babbled map, then one refinement per attempt)")
+            ax.set_ylabel("RMSE (rad), mean of hip and knee")
+            ax.set_title(f"{task}: adaptation to a stiffness change (mean, 95% CI)")
+            ax.set_xticks(sorted(t["step"].unique()))
+            ax.legend(title="condition (babbled on _ runs on)", fontsize=8, title_fontsize=8)
+            ax.grid(alpha=0.3)
+            paths.append(_save_fig(fig, out_dir / f"fig4_adaptation_{task}.png"))
+    return paths
+
+
+# --------------------------------------------------------------------------------------
+# Report
+# --------------------------------------------------------------------------------------
+
+def _what_was_run(df: pd.DataFrame) -> list[str]:
+    lines = ["## What was run", ""]
+    for exp in _ordered(df["experiment"].unique(), (SWEEP, ADAPTATION)):
+        e = df[df["experiment"] == exp]
+        runs = e["run"].nunique()
+        ks = sorted(e["stiffness"].unique())
+        lines.append(f"### {exp}")
+        lines.append("")
+        lines.append(f"- runs: {runs} (run ids {int(e['run'].min())}..{int(e['run'].max())}); "
+                     f"{len(e)} values")
+        lines.append(f"- stiffness values (N/m): {', '.join(_fk(k) for k in ks)}")
+        conds = [c for c in _ordered(e["condition"].unique(), CONDITION_ORDER) if c]
+        if conds:
+            cmap = e.groupby("condition")["stiffness"].unique()
+            lines.append("- conditions (first letter: babbled on, second: runs on): " + ", ".join(
+                f"{c} (runs on K = {'/'.join(_fk(k) for k in sorted(cmap[c]))} N/m)" for c in conds))
+        tasks = [t for t in _ordered(e["task"].unique(), TASK_ORDER) if t]
+        if tasks:
+            lines.append(f"- tasks: {', '.join(tasks)}")
+        for m in sorted(e["metric"].unique()):
+            em = e[e["metric"] == m]
+            steps = sorted(em["step"].unique())
+            n_cell = em.groupby(list(CELL_KEYS))["run"].nunique()
+            step_txt = f"step {steps[0]}" if len(steps) == 1 else f"steps {steps[0]}..{steps[-1]}"
+            lines.append(f"- metric `{m}`: {step_txt}; runs per cell {int(n_cell.min())}"
+                         + ("" if n_cell.min() == n_cell.max() else f"..{int(n_cell.max())}"))
+        lines.append("")
+    return lines
+
+
+def _summary_tables(summary: pd.DataFrame) -> list[str]:
+    lines = ["## Results (mean ± std [95% bootstrap CI] over runs)", ""]
+    for exp in _ordered(summary["experiment"].unique(), (SWEEP, ADAPTATION)):
+        e = summary[summary["experiment"] == exp]
+        lines += [f"### {exp}", ""]
+        if exp == SWEEP:
+            r = e[e["metric"] == "rmse"]
+            if len(r):
+                joints = _ordered(r["joint"].unique(), JOINT_ORDER)
+                lines += ["RMSE (rad) per stiffness and task, ignoring the first 25% of samples:", ""]
+                rows = []
+                for k in sorted(r["stiffness"].unique()):
+                    for task in _ordered(r["task"].unique(), TASK_ORDER):
+                        g = r[(r["stiffness"] == k) & (r["task"] == task)].set_index("joint")
+                        if not len(g):
+                            continue
+                        n = int(g["n"].max())
+                        rows.append([_fk(k), task, n] + [_cell(g.loc[j]) if j in g.index else "-" for j in joints])
+                lines += _md_table(["K (N/m)", "task", "n"] + [f"RMSE {j}" for j in joints], rows) + [""]
+            mse = e[e["metric"].isin(["train_mse", "val_mse"])]
+            if len(mse):
+                cols = []
+                for m in ("train_mse", "val_mse"):
+                    steps = sorted(mse[mse["metric"] == m]["step"].unique())
+                    cols += [(m, s) for s in dict.fromkeys([steps[0], steps[-1]])] if steps else []
+                lines += ["Map MSE at the first and last epoch:", ""]
+                rows = []
+                for k in sorted(mse["stiffness"].unique()):
+                    g = mse[mse["stiffness"] == k]
+                    row = [_fk(k), int(g["n"].max())]
+                    for m, s in cols:
+                        c = g[(g["metric"] == m) & (g["step"] == s)]
+                        row.append(_cell(c.iloc[0]) if len(c) else "-")
+                    rows.append(row)
+                lines += _md_table(["K (N/m)", "n"] + [f"{m} epoch {s}" for m, s in cols], rows) + [""]
+            other = e[~e["metric"].isin(["rmse", "train_mse", "val_mse"])]
+        elif exp == ADAPTATION:
+            r = e[e["metric"] == "rmse"]
+            if len(r):
+                steps = sorted(r["step"].unique())
+                lines += ["RMSE (rad) per condition and attempt (the stiffness column is the one the "
+                          "map runs on):", ""]
+                for task in _ordered(r["task"].unique(), TASK_ORDER):
+                    for joint in _ordered(r[r["task"] == task]["joint"].unique(), JOINT_ORDER):
+                        rows = []
+                        for cond in _ordered(r["condition"].unique(), CONDITION_ORDER):
+                            g = r[(r["task"] == task) & (r["joint"] == joint) & (r["condition"] == cond)]
+                            if not len(g):
+                                continue
+                            g = g.set_index("step")
+                            ks = "/".join(_fk(k) for k in sorted(g["stiffness"].unique()))
+                            rows.append([cond, ks, int(g["n"].max())]
+                                        + [_cell(g.loc[s]) if s in g.index else "-" for s in steps])
+                        lines += [f"{task}, joint {joint}:", ""]
+                        lines += _md_table(["condition", "runs on K (N/m)", "n"]
+                                           + [f"attempt {s}" for s in steps], rows) + [""]
+            other = e[e["metric"] != "rmse"]
+        else:
+            other = e
+        if len(other):
+            rows = [[r_.condition or "-", _fk(r_.stiffness), r_.task or "-", r_.joint or "-", r_.metric,
+                     int(r_.step), int(r_.n), _cell(r_._asdict())] for r_ in other.itertuples(index=False)]
+            lines += _md_table(["condition", "K (N/m)", "task", "joint", "metric", "step", "n", "value"],
+                               rows) + [""]
+    return lines
+
+
+def _comparison_tables(comp: pd.DataFrame) -> list[str]:
+    lines = ["## Paired comparisons (RMSE of the joint mean, paired by run)", "",
+             "Difference = a - b (negative: a has the lower error); 95% percentile bootstrap CI of "
+             "the mean difference; two-sided Wilcoxon signed-rank p.", ""]
+    if not len(comp):
+        return lines + ["No comparisons: the table has no run-paired RMSE values.", ""]
+    for exp in _ordered(comp["experiment"].unique(), (SWEEP, ADAPTATION)):
+        c = comp[comp["experiment"] == exp]
+        lines += [f"### {exp}", ""]
+        if exp == SWEEP:
+            for task in _ordered(c["task"].unique(), TASK_ORDER):
+                for ref in c[c["task"] == task]["b"].unique():
+                    g = c[(c["task"] == task) & (c["b"] == ref)]
+                    lines += [f"{task}: each K against {ref.replace('K=', 'K = ')} N/m", ""]
+                    rows = [[x.a, x.n, _f(x.mean_a), _f(x.mean_b), _f(x.mean_diff),
+                             f"[{_f(x.ci_lo)}, {_f(x.ci_hi)}]", _fp(x.p_wilcoxon), x.note or ""]
+                            for x in g.itertuples(index=False)]
+                    lines += _md_table(["a", "n", "mean a", f"mean b ({ref})", "a - b", "95% CI",
+                                        "Wilcoxon p", "note"], rows) + [""]
+        else:
+            for task in _ordered(c["task"].unique(), TASK_ORDER):
+                g = c[c["task"] == task]
+                lines += [f"{task}: changed vs unchanged stiffness, per attempt", ""]
+                rows = [[int(x.step), f"{x.a} vs {x.b}", x.n, _f(x.mean_a), _f(x.mean_b), _f(x.mean_diff),
+                         f"[{_f(x.ci_lo)}, {_f(x.ci_hi)}]", _fp(x.p_wilcoxon), x.note or ""]
+                        for x in g.itertuples(index=False)]
+                lines += _md_table(["attempt", "a vs b", "n", "mean a", "mean b", "a - b", "95% CI",
+                                    "Wilcoxon p", "note"], rows) + [""]
+    return lines
+
+
+def _claims_section(claims: list[Claim]) -> list[str]:
+    lines = ["## Claims of the paper", ""]
+    if not claims:
+        return lines + ["No claim concerns the experiments in this table.", ""]
+    lines += ["Verdicts follow the rules stated with each claim; a check marked *supplementary* is "
+              "reported but does not enter the verdict.", ""]
+    for cl in claims:
+        v = cl.verdict
+        tail = ""
+        if v == NOT_TESTABLE:
+            tail = ": " + "; ".join(f"{c.name}: {c.reason}" for c in cl.untested)
+        elif cl.untested:
+            tail = " (" + "; ".join(f"part {c.name} not testable: {c.reason}" for c in cl.untested) + ")"
+        lines += [f"### Claim {cl.id} ({cl.figure}): **{v}**{tail}", "", f"> {cl.statement}", ""]
+        for c in cl.checks:
+            sup = " *(supplementary)*" if not c.decisive else ""
+            verdict = c.verdict if c.verdict != NOT_TESTABLE else f"not testable: {c.reason}"
+            lines += [f"**{c.name}**{sup}: {c.statement} **{verdict}**", "", f"- Rule: {c.rule}"]
+            lines += [f"- {e}" for e in c.evidence]
+            lines.append("")
+    return lines
+
+
+def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str | None = None,
+                 n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> list[Path]:
+    """Write ``report.md``, ``summary.csv``, ``comparisons.csv`` and the figures into ``out_dir``.
+
+    ``report.md`` has: what was run (experiments, runs, stiffness values, conditions),
+    tables of mean ± std [95% CI] per stiffness/condition, task and metric, the paired
+    comparisons, the claims with verdicts and rules, and relative links to the figures.
+    Every file is written to a temporary name in ``out_dir`` and moved into place with
+    ``os.replace``; ``report.md`` is written last, so a complete report.md means the
+    figures it links are there. Raises ``ValueError`` (naming the columns, metrics and
+    rows) for missing columns or NaN/inf values. Returns the paths written.
+    """
+    df = validate_results(results)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = summarize(df, n_boot=n_boot, level=level, seed=seed)
+    comp = paired_comparisons(df, n_boot=n_boot, level=level, seed=seed)
+    claims = evaluate_claims(df, n_boot=n_boot, level=level, seed=seed)
+    figs = make_figures(df, out_dir, summary=summary)
+
+    written: list[Path] = []
+    for name, table in (("summary.csv", summary), ("comparisons.csv", comp)):
+        path = out_dir / name
+        _atomic_write_bytes(path, table.to_csv(index=False).encode())
+        written.append(path)
+    written += figs
+
+    lines = [f"# {title or 'Results: tendon stiffness and learning'}", ""]
+    lines += [f"Generated by `tendon_rl.report` from {len(df)} values; statistics over runs, "
+              f"{level:.0%} percentile bootstrap CIs ({n_boot} resamples, seed {seed}); "
+              f"std with ddof = 1 (0 for a single run).", ""]
+    lines += _what_was_run(df)
+    lines += _summary_tables(summary)
+    lines += _comparison_tables(comp)
+    lines += _claims_section(claims)
+    lines += ["## Figures", ""]
+    captions = {
+        "fig2_training_mse.png": "Fig. 2: training MSE of the inverse map per epoch, per K (mean, 95% CI)",
+        "fig3_rmse.png": "Fig. 3: RMSE (joint mean) per K, box plots over runs, one panel per task",
+    }
+    if not figs:
+        lines.append("No figure: the table holds none of the experiments plotted here.")
+    for p in figs:
+        cap = captions.get(p.name, f"Fig. 4: adaptation, {p.stem.removeprefix('fig4_adaptation_')} "
+                                   "task: RMSE (joint mean) per attempt and condition (mean, 95% CI)")
+        lines += [f"![{cap}]({p.name})", "", f"*{cap}* ([{p.name}]({p.name}))", ""]
+    lines += ["Full tables: [summary.csv](summary.csv), [comparisons.csv](comparisons.csv).", ""]
+    text = "\n".join(lines)
+    if re.search(r"\b(nan|inf)\b", text, flags=re.IGNORECASE):  # a bug: inputs are validated
+        raise RuntimeError("the report would contain NaN/inf; this is a bug in tendon_rl.report")
+    report = out_dir / "report.md"
+    _atomic_write_bytes(report, text.encode("utf-8"))
+    return written + [report]
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m tendon_rl.report results.csv OUT_DIR [--title T]``: write the report."""
+    ap = argparse.ArgumentParser(prog="python -m tendon_rl.report", description=main.__doc__)
+    ap.add_argument("results", type=Path, help="results.csv (tidy table)")
+    ap.add_argument("out_dir", type=Path, help="directory for report.md and the figures")
+    ap.add_argument("--title", default=None)
+    args = ap.parse_args(argv)
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    for p in write_report(read_results(args.results), args.out_dir, title=args.title):
+        print(p)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,39 @@
+"""Random streams of runs, derived only from seeds: a run's numbers never depend on
+which other runs share its batch.
+
+Each purpose has its own stream number, so adding a use of randomness in one place
+does not shift the numbers drawn in another.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+ENV = 0  # reset noise, the env's own point-to-point targets
+BABBLING = 1  # babbling activations
+MAP = 2  # inverse-map initialisation, train/validation splits, minibatch shuffling
+TARGETS = 3  # G2P task targets
+SEARCH = 4  # G2P locomotion feature search
+POLICY = 5  # RL policies (PPO, SAC)
+
+
+def generators(seed: int | Sequence[int], n: int, stream: int) -> list[np.random.Generator]:
+    """``n`` independent numpy generators for ``stream``.
+
+    ``seed`` is one seed for the batch (its streams spawned, one per member) or one seed
+    per member; member i's stream then depends only on ``seed[i]`` and ``stream``.
+    """
+    if isinstance(seed, (int, np.integer)):
+        return [np.random.default_rng(s) for s in np.random.SeedSequence([int(seed), stream]).spawn(n)]
+    seeds = [int(s) for s in seed]
+    if len(seeds) != n:
+        raise ValueError(f"seed must be one integer or a list of {n} integers (one per member); got {len(seeds)}")
+    return [np.random.default_rng([s, stream]) for s in seeds]
+
+
+def torch_generator(rng: np.random.Generator) -> torch.Generator:
+    """A torch generator seeded from a numpy one."""
+    return torch.Generator().manual_seed(int(rng.integers(2**62)))

@@ -1,0 +1,294 @@
+"""tendon_rl.report on synthetic tidy tables of known structure (real files, no mocks)."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tendon_rl import report as rp
+
+KS = [0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0]
+PNG = b"\x89PNG\r\n\x1a\n"
+N_RUNS = 10
+
+
+def row(**kw):
+    base = dict(experiment="stiffness_sweep", condition="", stiffness=0.0, run=0, task="", step=0,
+                joint="", metric="rmse", value=0.0)
+    base.update(kw)
+    return base
+
+
+def sweep_table(n_runs=N_RUNS, ks=KS, rmse_mode="mid", mse_mode="cross", epochs=20, seed=0,
+                tasks=("cyclical", "p2p")):
+    """A paired stiffness sweep.
+
+    rmse_mode: "mid" (mid-range K better, much more so for p2p: claim 2 holds),
+    "increasing" (error grows with K: claim 2a fails), "cyc_stronger" (mid-range better,
+    but relatively more for cyclical: 2b fails). mse_mode: "cross" (high K starts higher and
+    ends lower: claim 1 holds) or "parallel" (high K is lower throughout: claim 1 fails).
+    """
+    rng = np.random.default_rng(seed)
+    run_effect = rng.normal(0, 0.02, n_runs)  # shared by every K: runs are paired
+    rows = []
+    base = {"cyclical": 0.20, "p2p": 0.30}
+    drop = {"mid": {"cyclical": 0.02, "p2p": 0.12}, "cyc_stronger": {"cyclical": 0.08, "p2p": 0.03}}
+    for r in range(n_runs):
+        for i, k in enumerate(ks):
+            frac = i / max(len(ks) - 1, 1)
+            if mse_mode == "cross":
+                start, end = 0.05 * (1 + frac), 0.02 * (1 - 0.5 * frac)
+            else:
+                start, end = 0.05 * (1 - 0.5 * frac), 0.02 * (1 - 0.5 * frac)
+            for e in range(1, epochs + 1):
+                m = start * (end / start) ** ((e - 1) / max(epochs - 1, 1)) * (1 + 0.01 * rng.normal())
+                rows.append(row(stiffness=k, run=r, step=e, metric="train_mse", value=m))
+                rows.append(row(stiffness=k, run=r, step=e, metric="val_mse", value=1.1 * m))
+            for task in tasks:
+                if rmse_mode == "increasing":
+                    mean = base[task] + 0.1 * frac
+                else:
+                    mean = base[task] - drop[rmse_mode][task] * (2000 <= k <= 10000)
+                mean += run_effect[r] + 0.003 * rng.normal()
+                rows.append(row(stiffness=k, run=r, task=task, joint="hip", value=mean + 0.01))
+                rows.append(row(stiffness=k, run=r, task=task, joint="knee", value=mean - 0.01))
+                rows.append(row(stiffness=k, run=r, task=task, joint="mean", value=mean))
+    return pd.DataFrame(rows)
+
+
+def adaptation_table(n_runs=N_RUNS, adapts=True, seed=1, tasks=("cyclical", "p2p")):
+    """Adaptation runs: changed conditions start at 0.3; with adapts they decay to the
+    unchanged maps' 0.1 by attempt 5, otherwise they stay at 0.3."""
+    rng = np.random.default_rng(seed)
+    run_effect = rng.normal(0, 0.01, n_runs)
+    k_of = {"A": 7000.0, "B": 1000.0}
+    rows = []
+    for r in range(n_runs):
+        for cond in ("A_A", "A_B", "B_B", "B_A"):
+            changed = cond[0] != cond[2]
+            for task in tasks:
+                for att in range(6):
+                    if not changed:
+                        mean = 0.1
+                    elif adapts:
+                        mean = 0.1 + 0.2 * (1 - att / 5)
+                    else:
+                        mean = 0.3
+                    mean += run_effect[r] + 0.002 * rng.normal()
+                    for joint, v in (("hip", mean + 0.01), ("knee", mean - 0.01), ("mean", mean)):
+                        rows.append(row(experiment="adaptation", condition=cond, stiffness=k_of[cond[2]],
+                                        run=r, task=task, step=att, joint=joint, value=v))
+    return pd.DataFrame(rows)
+
+
+def claims_by_id(df):
+    return {c.id: c for c in rp.evaluate_claims(df, n_boot=500)}
+
+
+# ----------------------------------------------------------------------------- statistics
+
+def test_bootstrap_ci_deterministic_and_covers_true_mean():
+    x = np.random.default_rng(123).normal(1.5, 1.0, 2000)
+    ci = rp.bootstrap_ci(x, seed=7)
+    assert ci == rp.bootstrap_ci(x, seed=7)
+    assert ci != rp.bootstrap_ci(x, seed=8)
+    lo, hi = ci
+    assert lo < 1.5 < hi and lo < x.mean() < hi
+    assert hi - lo == pytest.approx(2 * 1.96 / np.sqrt(2000), rel=0.15)
+    assert rp.bootstrap_ci([3.0]) == (3.0, 3.0)
+    assert rp.bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
+    with pytest.raises(ValueError):
+        rp.bootstrap_ci([])
+    with pytest.raises(ValueError):
+        rp.bootstrap_ci([1.0, np.nan])
+
+
+def test_paired_bootstrap_is_bootstrap_of_differences():
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 1, 50)
+    b = a - 0.5 + rng.normal(0, 0.01, 50)  # strongly paired: the difference is tight
+    assert rp.paired_bootstrap_ci(a, b, seed=3) == rp.bootstrap_ci(a - b, seed=3)
+    lo, hi = rp.paired_bootstrap_ci(a, b)
+    assert 0.49 < lo < 0.5 < hi < 0.51
+    with pytest.raises(ValueError, match="same length"):
+        rp.paired_bootstrap_ci(a, b[:-1])
+
+
+def test_wilcoxon_p_never_nan():
+    assert rp.wilcoxon_p(np.zeros(10)) == (1.0, "p set to 1: all differences are zero")
+    p, note = rp.wilcoxon_p([0.3])
+    assert p == 1.0 and "n = 1" in note
+    p, note = rp.wilcoxon_p(np.linspace(0.1, 1.0, 12))
+    assert 0 < p < 0.01 and note == ""
+
+
+def test_summarize_counts_means_stds():
+    df = sweep_table(n_runs=6)
+    s = rp.summarize(df, n_boot=200)
+    assert not s.isna().any().any()
+    cell = s[(s.stiffness == 4000) & (s.task == "p2p") & (s.joint == "mean") & (s.metric == "rmse")]
+    assert len(cell) == 1
+    v = df[(df.stiffness == 4000) & (df.task == "p2p") & (df.joint == "mean") & (df.metric == "rmse")]["value"]
+    assert cell.n.iloc[0] == 6
+    assert cell["mean"].iloc[0] == pytest.approx(v.mean())
+    assert cell["std"].iloc[0] == pytest.approx(v.std(ddof=1))
+    assert cell.ci_lo.iloc[0] <= cell["mean"].iloc[0] <= cell.ci_hi.iloc[0]
+    # 9 K x (20 epochs x 2 metrics + 2 tasks x 3 joints)
+    assert len(s) == 9 * (40 + 6)
+
+    one = rp.summarize(df[df.run == 0], n_boot=200)
+    assert (one.n == 1).all() and (one["std"] == 0).all()
+    assert (one.ci_lo == one["mean"]).all() and (one.ci_hi == one["mean"]).all()
+
+
+def test_paired_comparisons_structure_and_signs():
+    comp = rp.paired_comparisons(pd.concat([sweep_table(), adaptation_table()]), n_boot=300)
+    assert not comp.isna().any().any()
+    sw = comp[comp.experiment == "stiffness_sweep"]
+    # each task: 8 K against K = 0 and 8 against K = 20000
+    assert len(sw) == 2 * 16
+    assert set(sw.b) == {"K=0", "K=20000"}
+    mid = sw[(sw.task == "p2p") & (sw.b == "K=0") & (sw.a == "K=4000")].iloc[0]
+    assert mid.n == N_RUNS and mid.mean_diff == pytest.approx(-0.12, abs=0.01) and mid.ci_hi < 0
+    assert mid.p_wilcoxon < 0.01
+    ad = comp[comp.experiment == "adaptation"]
+    assert len(ad) == 2 * 6 * 2 and set(zip(ad.a, ad.b)) == {("A_B", "B_B"), ("B_A", "A_A")}
+    first = ad[(ad.task == "cyclical") & (ad.step == 0) & (ad.a == "A_B")].iloc[0]
+    assert first.mean_diff == pytest.approx(0.2, abs=0.01)
+
+
+# ----------------------------------------------------------------------------- claims
+
+def test_claims_hold_on_a_table_built_to_agree_with_the_paper():
+    claims = claims_by_id(pd.concat([sweep_table(), adaptation_table()]))
+    assert set(claims) == {"1", "2", "3"}
+    assert claims["1"].verdict == rp.HOLDS
+    assert claims["2"].verdict == rp.HOLDS
+    assert [c.verdict for c in claims["2"].checks] == [rp.HOLDS, rp.HOLDS]
+    assert claims["3"].verdict == rp.HOLDS
+    assert [c.verdict for c in claims["3"].checks] == [rp.HOLDS, rp.HOLDS]  # 3b: error decreased
+
+
+def test_claim1_fails_when_high_k_is_lower_throughout():
+    assert claims_by_id(sweep_table(mse_mode="parallel"))["1"].verdict == rp.FAILS
+
+
+def test_claim2_fails_when_error_grows_with_k_or_p2p_gains_less():
+    c = claims_by_id(sweep_table(rmse_mode="increasing"))["2"]
+    assert c.verdict == rp.FAILS and c.checks[0].verdict == rp.FAILS
+    c = claims_by_id(sweep_table(rmse_mode="cyc_stronger"))["2"]
+    assert c.verdict == rp.FAILS
+    assert [k.verdict for k in c.checks] == [rp.HOLDS, rp.FAILS]
+
+
+def test_claim3_fails_when_changed_maps_do_not_adapt():
+    c = claims_by_id(adaptation_table(adapts=False))["3"]
+    assert c.verdict == rp.FAILS
+    assert [k.verdict for k in c.checks] == [rp.FAILS, rp.FAILS]
+
+
+def test_claims_only_for_present_experiments_and_not_testable_when_data_lacks():
+    assert set(claims_by_id(sweep_table(n_runs=3))) == {"1", "2"}
+    assert set(claims_by_id(adaptation_table(n_runs=3))) == {"3"}
+    one_k = claims_by_id(sweep_table(n_runs=3, ks=[7000.0]))
+    assert one_k["1"].verdict == rp.NOT_TESTABLE and one_k["2"].verdict == rp.NOT_TESTABLE
+    assert "at least 3 stiffness values" in one_k["2"].checks[0].reason
+    no_high = claims_by_id(sweep_table(n_runs=3, ks=[0.0, 2000.0, 4000.0, 7000.0]))
+    assert no_high["2"].verdict == rp.NOT_TESTABLE and "highest K" in no_high["2"].checks[0].reason
+    # one task only: 2a decides, 2b is not testable
+    one_task = claims_by_id(sweep_table(n_runs=5, tasks=("p2p",)))["2"]
+    assert one_task.verdict == rp.HOLDS and one_task.checks[1].verdict == rp.NOT_TESTABLE
+    only_aa = adaptation_table(n_runs=3)
+    only_aa = only_aa[only_aa.condition == "A_A"]
+    assert claims_by_id(only_aa)["3"].verdict == rp.NOT_TESTABLE
+
+
+# ----------------------------------------------------------------------------- report & io
+
+def test_write_report_files_figures_and_text(tmp_path):
+    df = pd.concat([sweep_table(), adaptation_table()], ignore_index=True)
+    out = tmp_path / "rep"
+    paths = rp.write_report(df, out, title="Synthetic check", n_boot=300)
+    names = {p.name for p in paths}
+    figs = {"fig2_training_mse.png", "fig3_rmse.png", "fig4_adaptation_cyclical.png", "fig4_adaptation_p2p.png"}
+    assert figs | {"report.md", "summary.csv", "comparisons.csv"} == names
+    for p in paths:
+        assert p.exists() and p.stat().st_size > 0
+    for f in figs:
+        data = (out / f).read_bytes()
+        assert data[:8] == PNG and len(data) > 5000
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]  # no temporary left
+    text = (out / "report.md").read_text()
+    assert text.startswith("# Synthetic check")
+    assert "nan" not in text.lower()
+    assert "inf" not in text.lower().replace("info", "")
+    for k in KS:
+        assert f"| {int(k)} |" in text  # a row of the table per stiffness
+    for f in figs:
+        assert f"]({f})" in text  # linked by relative path
+    for section in ("## What was run", "## Results", "## Paired comparisons", "## Claims of the paper"):
+        assert section in text
+    assert "### Claim 1 (Fig. 2): **HOLDS**" in text
+    assert "### Claim 2 (Fig. 3): **HOLDS**" in text
+    assert "### Claim 3 (Fig. 4): **HOLDS**" in text
+    assert "A_B (runs on K = 1000 N/m)" in text
+    summary = pd.read_csv(out / "summary.csv", keep_default_na=False)
+    assert len(summary) and "nan" not in (out / "summary.csv").read_text().lower()
+
+
+def test_write_report_not_testable_and_failing(tmp_path):
+    df = sweep_table(n_runs=1, ks=[0.0, 7000.0], rmse_mode="increasing")  # one run: std 0, CI (mean, mean)
+    paths = rp.write_report(df, tmp_path, n_boot=100)
+    text = (tmp_path / "report.md").read_text()
+    assert "nan" not in text.lower()
+    assert "**NOT TESTABLE**" in text and "not testable: needs at least 3 stiffness values" in text
+    assert "p set to 1" in text  # n = 1 pair: Wilcoxon undefined, reported as 1
+    assert {p.name for p in paths} >= {"report.md", "fig2_training_mse.png", "fig3_rmse.png"}
+
+
+def test_read_results_round_trips_csv(tmp_path):
+    df = pd.concat([sweep_table(n_runs=2), adaptation_table(n_runs=2)], ignore_index=True)
+    path = tmp_path / "results.csv"
+    df.to_csv(path, index=False)
+    back = rp.read_results(path)
+    assert list(back.columns) == list(rp.REQUIRED_COLUMNS)
+    assert back["stiffness"].dtype == np.float64 and back["value"].dtype == np.float64
+    assert back["run"].dtype == np.int64 and back["step"].dtype == np.int64
+    assert not back.isna().any().any()
+    assert (back.loc[back.metric == "train_mse", "task"] == "").all()
+    assert (back.loc[back.experiment == "stiffness_sweep", "condition"] == "").all()
+    assert set(back["joint"]) == {"", "hip", "knee", "mean"}
+    pd.testing.assert_frame_equal(back, rp.validate_results(df), check_exact=False, rtol=1e-12)
+
+
+def test_missing_columns_and_nan_raise(tmp_path):
+    df = sweep_table(n_runs=2)
+    with pytest.raises(ValueError, match="missing required column.*joint, metric"):
+        rp.write_report(df.drop(columns=["joint", "metric"]), tmp_path)
+    bad = df.copy()
+    bad.loc[4, "value"] = np.nan  # a train_mse row
+    bad.loc[7, "value"] = np.inf  # a val_mse row
+    with pytest.raises(ValueError, match=r"'value' has 2 NaN/inf.*metric\(s\): train_mse, val_mse; row\(s\): 4, 7"):
+        rp.write_report(bad, tmp_path)
+    assert not (tmp_path / "report.md").exists()
+    bad = df.copy()
+    bad.loc[3, "task"] = np.nan
+    with pytest.raises(ValueError, match="'task'.*NaN.*keep_default_na"):
+        rp.summarize(bad)
+    # NaN written to a CSV comes back as NaN and is refused, naming the metric
+    bad = df.copy()
+    idx = bad.index[bad.metric == "rmse"][0]
+    bad.loc[idx, "value"] = np.nan
+    path = tmp_path / "bad.csv"
+    bad.to_csv(path, index=False)
+    with pytest.raises(ValueError, match=rf"'value' has 1 NaN/inf.*rmse.*row\(s\): {idx}"):
+        rp.read_results(path)
+    path.write_text("experiment,condition,stiffness\nstiffness_sweep,,0\n")
+    with pytest.raises(ValueError, match="run, task, step, joint, metric, value"):
+        rp.read_results(path)
+    dup = pd.concat([df, df.iloc[[0]]], ignore_index=True)
+    with pytest.raises(ValueError, match="repeat the key"):
+        rp.validate_results(dup)
