@@ -108,3 +108,31 @@ def test_cli_unknown_algo_lists_the_available_ones(tmp_path):
     assert p.returncode != 0
     assert "Could not find 'algo/nope'" in p.stderr and "Available options in 'algo'" in p.stderr
     assert "\trandom" in p.stderr
+
+
+def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
+    import numpy as np
+
+    from tendon_rl import targets
+    from tendon_rl.recording import read_scalars
+
+    cfg = config("algo=g2p", "stiffness=7000", "seed=0", "algo.babbling_samples=800", "algo.epochs=2",
+                 "algo.attempt_samples=300")
+    record = run(cfg, tmp_path)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics == record and metrics["algo"] == "g2p" and len(metrics["train_mse"]) == 2
+    for task in ("cyclical", "p2p"):
+        assert set(metrics[f"rmse_{task}"]) == {"hip", "knee", "mean"}
+        assert 0 < metrics[f"rmse_{task}"]["mean"] < 3
+        assert (tmp_path / f"attempt_{task}.png").stat().st_size > 0
+    t, hip_target = read_scalars(tmp_path / "attempt_cyclical.rrd", "joints/hip/target")
+    np.testing.assert_allclose(hip_target.ravel(), targets.cyclical(300)[:, 0], atol=1e-6)
+    np.testing.assert_allclose(t, np.arange(300) * 0.01, atol=1e-9)
+    _, hip = read_scalars(tmp_path / "attempt_cyclical.rrd", "joints/hip/achieved")
+    rmse = np.sqrt(np.mean((hip.ravel()[75:] - targets.cyclical(300)[75:, 0]) ** 2))
+    assert rmse == pytest.approx(metrics["rmse_cyclical"]["hip"], rel=1e-4)
+
+
+def test_g2p_refuses_locomotion_tasks_for_now(tmp_path):
+    with pytest.raises(ConfigError, match="algo=g2p runs in the air: task must be one of babble, cyclical, p2p"):
+        run(config("algo=g2p", "task=locomotion"), tmp_path)

@@ -1,7 +1,8 @@
 """``algo=random``: babble random activations on a task, and measure what happens.
 
-The policy is :class:`~tendon_rl.algos.g2p.babbling.BabblingPolicy`; a TorchRL ``Collector``
-drives it on the batched env. A baseline for any task, and the quickest check that a
+The policy is :func:`~tendon_rl.algos.g2p.babbling.babbling_policy` (each simulation
+replays its own babbling signal from the start of every episode); a TorchRL
+``Collector`` drives it on the batched env. A baseline for any task, and the quickest check that a
 task, a stiffness and the machinery work.
 """
 
@@ -14,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 from torchrl.collectors import Collector
-from torchrl.envs import InitTracker, TransformedEnv
+from torchrl.envs import StepCounter, TransformedEnv
 from tqdm import tqdm
 
-from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingPolicy
+from tendon_rl.algos.g2p.babbling import P_JUMP, babbling_policy
 from tendon_rl.algos.registry import register
 from tendon_rl.config import ConfigError
 from tendon_rl.envs import make_env
@@ -42,8 +43,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     n = cfg.num_envs
     env = TransformedEnv(
         make_env(cfg.task, stiffness=cfg.stiffness, num_envs=n, seed=cfg.seed, **cfg.model),
-        InitTracker())
-    policy = BabblingPolicy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
+        StepCounter())
+    policy = babbling_policy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
     # The largest chunk that divides the run, so the collector gathers exactly n * steps.
     chunk = max(d for d in range(1, min(cfg.algo.chunk, steps) + 1) if steps % d == 0)
     collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,

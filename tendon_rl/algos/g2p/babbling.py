@@ -27,46 +27,40 @@ def babbling_signal(rng: np.random.Generator, n_samples: int, n_muscles: int = 3
     return np.where(last >= 0, held, 0.0)
 
 
-class BabblingPolicy(TensorDictModuleBase):
-    """A TorchRL policy playing a babbling signal per environment of a batch.
+class ReplayPolicy(TensorDictModuleBase):
+    """Plays fixed activation sequences ``[N, T, 3]`` open-loop: simulation i gets
+    ``activations[i, step_count]`` (the last sample once past the end).
 
-    Each of the ``num_envs`` environments gets its own random stream (``seed``: one
-    integer, or one per environment, as in :func:`tendon_rl.seeding.generators`); a new
-    episode (``is_init``, from TorchRL's ``InitTracker``, or the first call) draws a
-    fresh ``horizon``-sample signal for it from that stream, so environment i babbles
-    exactly ``babbling_signal(generators(seed, num_envs, BABBLING)[i], horizon)`` in its
-    first episode.
+    It reads ``step_count`` (TorchRL's ``StepCounter`` transform), so it is a pure
+    function of the environment's state: extra calls (a collector probing the policy)
+    change nothing.
     """
 
-    in_keys = ["is_init"]
+    in_keys = ["step_count"]
     out_keys = ["action"]
 
-    def __init__(self, num_envs: int, horizon: int, seed=0, n_muscles: int = 3,
-                 p_jump: float = P_JUMP):
+    def __init__(self, activations: np.ndarray):
         super().__init__()
-        self.rngs = seeding.generators(seed, num_envs, seeding.BABBLING)
-        self.horizon, self.n_muscles, self.p_jump = horizon, n_muscles, p_jump
-        self.signals = np.zeros((num_envs, horizon, n_muscles))
-        self.t = np.full(num_envs, -1)  # -1: no episode yet
+        self.activations = torch.as_tensor(np.asarray(activations), dtype=torch.float32)
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        init = td.get("is_init", None)
-        new = self.t < 0
-        if init is not None:
-            new |= init.reshape(-1).numpy()
-        for i in np.flatnonzero(new | (self.t >= self.horizon)):
-            self.signals[i] = babbling_signal(self.rngs[i], self.horizon, self.n_muscles, self.p_jump)
-            self.t[i] = 0
-        action = self.signals[np.arange(len(self.t)), self.t]
-        self.t += 1
-        td.set("action", torch.as_tensor(action, dtype=torch.float32))
+        t = td.get("step_count").reshape(-1).clamp(max=self.activations.shape[1] - 1)
+        td.set("action", self.activations[torch.arange(len(t)), t])
         return td
+
+
+def babbling_policy(num_envs: int, horizon: int, seed=0, n_muscles: int = 3, p_jump: float = P_JUMP) -> ReplayPolicy:
+    """Each of ``num_envs`` simulations babbles its own ``horizon``-sample signal, drawn
+    from its stream (``seed``: one integer, or one per simulation, as in
+    :func:`tendon_rl.seeding.generators`), replayed from the start of every episode."""
+    rngs = seeding.generators(seed, num_envs, seeding.BABBLING)
+    return ReplayPolicy(np.stack([babbling_signal(r, horizon, n_muscles, p_jump) for r in rngs]))
 
 
 class BabblingCollector:
     """Motor babbling of many runs in one batched simulation, as (kinematics, activation) pairs.
 
-    A TorchRL ``Collector`` drives :class:`BabblingPolicy` on the batched ``babble`` env
+    A TorchRL ``Collector`` drives :func:`babbling_policy` on the batched ``babble`` env
     (the ``air`` body), one simulation per run; stiffness and seed are per run, so runs
     at different K with the same seed babble the same activations (paired runs).
     Iterating yields one TensorDict ``[runs, samples - discard]`` per babbling session:
@@ -82,7 +76,7 @@ class BabblingCollector:
     def __init__(self, stiffness, seeds, samples: int = 18000, discard: int = 200, sessions: int = 1,
                  chunk: int = 1000, p_jump: float = P_JUMP, progress: bool = True, **model_options):
         from torchrl.collectors import Collector
-        from torchrl.envs import InitTracker, TransformedEnv
+        from torchrl.envs import StepCounter, TransformedEnv
 
         from tendon_rl.envs import make_env
 
@@ -94,8 +88,8 @@ class BabblingCollector:
         self.dt = env.control_dt
         # Chunks that divide the session, so each session is exactly `samples` long.
         self.chunk = max(d for d in range(1, min(chunk, samples) + 1) if samples % d == 0)
-        self.policy = BabblingPolicy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump)
-        self.collector = Collector(TransformedEnv(env, InitTracker()), self.policy,
+        self.policy = babbling_policy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump)
+        self.collector = Collector(TransformedEnv(env, StepCounter()), self.policy,
                                    frames_per_batch=self.runs * self.chunk,
                                    total_frames=self.runs * samples * sessions,
                                    auto_register_policy_transforms=False)

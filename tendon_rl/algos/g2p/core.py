@@ -13,11 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from tensordict import TensorDict
-from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
 from tendon_rl import seeding, targets
-from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector
+from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector, ReplayPolicy
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 
 
@@ -41,23 +40,6 @@ class G2PConfig:
     adaptation_refinements: int = 5  # refinement rounds after a stiffness change (Experiment 2)
 
 
-class ReplayPolicy(TensorDictModuleBase):
-    """Plays fixed activation sequences ``[N, T, 3]`` open-loop, one sample per call."""
-
-    in_keys: list = []
-    out_keys = ["action"]
-
-    def __init__(self, activations: np.ndarray):
-        super().__init__()
-        self.activations = torch.as_tensor(activations, dtype=torch.float32)
-        self.t = 0
-
-    def forward(self, td):
-        td.set("action", self.activations[:, min(self.t, self.activations.shape[1] - 1)])
-        self.t += 1
-        return td
-
-
 def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
               chunk: int = 500, **model_options) -> TensorDict:
     """Play ``[N, T, 3]`` activations open-loop on the ``air`` body from the initial pose.
@@ -67,13 +49,15 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
     ``activation`` (the muscles' state) and ``diverged``.
     """
     from torchrl.collectors import Collector
+    from torchrl.envs import StepCounter, TransformedEnv
 
     from tendon_rl.envs import make_env
 
     n, T = activations.shape[:2]
     env = make_env("babble", stiffness=stiffness, num_envs=n, seed=list(seeds), **model_options)
     chunk = max(d for d in range(1, min(chunk, T) + 1) if T % d == 0)
-    collector = Collector(env, ReplayPolicy(activations), frames_per_batch=n * chunk, total_frames=n * T,
+    collector = Collector(TransformedEnv(env, StepCounter()), ReplayPolicy(activations),
+                          frames_per_batch=n * chunk, total_frames=n * T,
                           auto_register_policy_transforms=False)
     keys = ["joint_pos", "tendon_length", "tendon_force", "activation", "diverged"]
     parts = [b["next"].select(*keys) for b in tqdm(collector, total=T // chunk, desc=desc, unit="chunk",
@@ -125,6 +109,7 @@ class G2P:
         Returns the recorded attempt (see :func:`open_loop`) with ``target`` and the
         activations that were applied (``command``).
         """
+        target_angles = np.array(target_angles, dtype=np.float64)  # also makes a broadcast view writable
         kin = targets.kinematics(target_angles, self.dt)
         command = self.trainer.predict(kin)
         rec = open_loop(command, stiffness, self.seeds, desc=desc, progress=self.progress, **self.model_options)

@@ -1,0 +1,94 @@
+"""``python -m tendon_rl.reproduce``: small real runs of the experiments, and bad input."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_dir
+
+from tendon_rl.config import ConfigError
+from tendon_rl.report import read_results
+from tendon_rl.reproduce import COLUMNS, reproduce
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = ["g2p.babbling_samples=800", "g2p.epochs=2", "g2p.refine_epochs=1", "g2p.attempt_samples=300",
+        "progress=false"]
+
+
+def config(*overrides):
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
+        return compose("reproduce_schema", overrides=list(overrides))
+
+
+def test_stiffness_sweep_writes_tidy_results_figures_and_report(tmp_path):
+    out = tmp_path / "sweep"
+    reproduce(config("experiment=stiffness_sweep", "runs=2", "stiffness=[0,7000,20000]", f"out={out}", *TINY))
+    df = read_results(out / "results.csv")
+    assert list(pd.read_csv(out / "results.csv").columns) == COLUMNS
+    assert set(df.stiffness) == {0.0, 7000.0, 20000.0} and set(df.run) == {0, 1}
+    rmse = df[df.metric == "rmse"]
+    assert set(rmse.task) == {"cyclical", "p2p"} and set(rmse.joint) == {"hip", "knee", "mean"}
+    assert len(rmse) == 3 * 2 * 2 * 3 and (rmse.step == 0).all() and (rmse.value > 0).all()
+    curves = df[df.metric == "train_mse"]
+    assert sorted(set(curves.step)) == [1, 2] and len(df[df.metric == "val_mse"]) == len(curves) == 12
+    for name in ("report.md", "fig2_training_mse.png", "fig3_rmse.png"):
+        assert (out / name).stat().st_size > 0
+    report = (out / "report.md").read_text()
+    assert "Claim 1" in report and "Claim 2" in report and "nan" not in report.lower()
+    # Runs are paired: run i babbled the same at every K, so K alone explains the differences.
+    first = (out / "results.csv").read_bytes()
+    reproduce(config("experiment=stiffness_sweep", "runs=2", "stiffness=[0,7000,20000]", f"out={out}", *TINY))
+    assert (out / "results.csv").read_bytes() == first  # same command, same numbers
+
+
+def test_adaptation_writes_errors_per_attempt_and_condition(tmp_path):
+    out = tmp_path / "adapt"
+    reproduce(config("experiment=adaptation", "runs=1", "g2p.adaptation_refinements=2", f"out={out}", *TINY))
+    df = read_results(out / "results.csv")
+    assert set(df.condition) == {"A_A", "A_B", "B_A", "B_B"}
+    assert sorted(set(df.step)) == [0, 1, 2]
+    assert set(df.task) == {"cyclical", "p2p"}
+    runs_on = df.groupby("condition").stiffness.first().to_dict()
+    assert runs_on == {"A_A": 7000.0, "A_B": 1000.0, "B_A": 7000.0, "B_B": 1000.0}
+    assert (out / "fig4_adaptation_cyclical.png").exists() and "Claim 3" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["runs=0"], "runs must be an integer >= 1; got 0"),
+    (["stiffness=[]"], "stiffness must be a non-empty list"),
+    (["stiffness=[0,-5]"], "stiffness values must be finite numbers >= 0"),
+    (["stiffness=[0,inf]"], "stiffness values must be finite numbers >= 0"),
+    (["experiment=adaptation", "stiffness=[1,2,3]"], "stiffness must have 2 values for adaptation"),
+    (["experiment=nope"], "experiment must be one of stiffness_sweep, adaptation"),
+    (["model.integrator=rk9"], "model.integrator must be one of"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, overrides, message):
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError) as e:
+        reproduce(config(*overrides, f"out={out}", *TINY))
+    assert message in str(e.value)
+    assert not out.exists()
+
+
+def test_an_unwritable_or_foreign_out_is_refused(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    with pytest.raises(ConfigError, match="is not a writable directory"):
+        reproduce(config("runs=1", f"out={blocker / 'sub'}", *TINY))
+    other = tmp_path / "adapt"
+    reproduce(config("experiment=adaptation", "runs=1", "g2p.adaptation_refinements=0", f"out={other}", *TINY))
+    before = (other / "results.csv").read_bytes()
+    with pytest.raises(ConfigError, match="holds results of experiment 'adaptation'"):
+        reproduce(config("experiment=stiffness_sweep", "runs=1", f"out={other}", *TINY))
+    assert (other / "results.csv").read_bytes() == before
+
+
+def test_cli_error_is_one_line(tmp_path):
+    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.reproduce", "runs=0", f"out={tmp_path / 'x'}"],
+                       capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.strip() == "tendon_rl.reproduce: error: runs must be an integer >= 1; got 0"
