@@ -136,3 +136,12 @@ def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
 def test_g2p_refuses_locomotion_tasks_for_now(tmp_path):
     with pytest.raises(ConfigError, match="algo=g2p runs in the air: task must be one of babble, cyclical, p2p"):
         run(config("algo=g2p", "task=locomotion"), tmp_path)
+
+
+def test_wandb_offline_writes_a_local_run_and_needs_no_network(tmp_path, monkeypatch):
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    cfg = config("algo=g2p", "algo.babbling_samples=600", "algo.epochs=1", "algo.attempt_samples=200",
+                 "wandb.mode=offline")
+    run(cfg, tmp_path)
+    runs = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert len(runs) == 1 and list(runs[0].glob("*.wandb"))
