@@ -2,6 +2,7 @@
 
     python -m tendon_rl.reproduce experiment=stiffness_sweep            # Figs. 2, 3
     python -m tendon_rl.reproduce experiment=adaptation                 # Fig. 4
+    python -m tendon_rl.reproduce experiment=locomotion_g2p             # Fig. 5
     python -m tendon_rl.reproduce experiment=stiffness_sweep runs=5 stiffness=[0,7000] out=DIR
 
 Writes into ``out``: ``results.csv`` (tidy, one value per row), the figures as PNG and
@@ -26,6 +27,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.algos.g2p.core import G2PConfig
+from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.config import ConfigError, ModelConfig, validate_model
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.report import write_report
@@ -38,13 +40,14 @@ MANIFEST = "experiment.json"
 class ReproduceConfig:
     """An experiment of the paper, at its published protocol unless overridden."""
 
-    experiment: str = "stiffness_sweep"  # stiffness_sweep | adaptation
-    runs: int | None = None  # Monte Carlo runs; None: the published number (50)
+    experiment: str = "stiffness_sweep"  # stiffness_sweep | adaptation | locomotion_g2p
+    runs: int | None = None  # Monte Carlo runs; None: the published number (50; 100 for locomotion_g2p)
     stiffness: list[float] | None = None  # stiffness values, N/m; None: the published ones
     out: str | None = None  # output directory; None: results/<experiment>
     seed: int = 0  # run i uses seed * 1e6 + i, paired across stiffness
     progress: bool = True  # progress bars
     g2p: G2PConfig = field(default_factory=G2PConfig)
+    locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 
 

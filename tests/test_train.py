@@ -133,9 +133,22 @@ def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
     assert rmse == pytest.approx(metrics["rmse_cyclical"]["hip"], rel=1e-4)
 
 
-def test_g2p_refuses_locomotion_tasks_for_now(tmp_path):
-    with pytest.raises(ConfigError, match="algo=g2p runs in the air: task must be one of babble, cyclical, p2p"):
+def test_g2p_refuses_the_ppo_task(tmp_path):
+    with pytest.raises(ConfigError, match="algo=g2p: task must be one of babble, cyclical, p2p, walk"):
         run(config("algo=g2p", "task=locomotion"), tmp_path)
+
+
+def test_g2p_walk_searches_and_records_the_best_attempt(tmp_path):
+    from tendon_rl.recording import read_scalars, summarize
+
+    cfg = config("algo=g2p", "task=walk", "stiffness=4000", "algo.babbling_samples=3000", "algo.epochs=5",
+                 "algo.locomotion.max_exploration=4", "algo.locomotion.exploitation=2")
+    metrics = run(cfg, tmp_path)
+    assert 1 <= metrics["exploration_attempts"] <= 4 and metrics["success"] == (metrics["reward"] >= 3.0)
+    if "features" in metrics:
+        t, x = read_scalars(tmp_path / "best_walk.rrd", "scalars/chassis_x")
+        assert len(t) == 1290 and x.ravel()[-1] == pytest.approx(metrics["reward"], abs=1e-9)
+        assert "/world/contacts" in summarize(tmp_path / "best_walk.rrd")["entities"]
 
 
 def test_wandb_offline_writes_a_local_run_and_needs_no_network(tmp_path, monkeypatch):

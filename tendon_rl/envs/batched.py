@@ -151,6 +151,35 @@ class TendonLegEnv(EnvBase):
         # skip TensorDict's validation of them (a measurable share of a step).
         return TensorDict._new_unsafe(out, batch_size=self.batch_size)
 
+    def play(self, activations: np.ndarray, record=(), ids=None) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Play ``[n, T, 3]`` activations open-loop from a fresh episode start, in C.
+
+        ``ids`` picks the n simulations (sorted; default all ``num_envs``); the others
+        are left as they are.
+
+        Each simulation is reset (as at an episode start), then ``mujoco.batch`` steps it
+        through its T control samples (each held ``n_sub_steps`` physics steps) without
+        returning to Python. Returns the recorded MjData fields after every control
+        sample (``qpos`` always), ``{name: [num_envs, T, ...]}``, and which diverged (a
+        diverged simulation's records are not to be used). The env is reset afterwards.
+        """
+        a = T.check_action(activations)
+        ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int32)
+        n, steps = a.shape[0], a.shape[1]
+        if n != len(ids):
+            raise ValueError(f"activations must have one row per simulation played ({len(ids)}); got {n}")
+        self._reset_sims(ids)
+        before = T.warning_count(self.sim.warning[ids])
+        control = np.repeat(np.clip(a, 0.0, 1.0), self.task.n_sub_steps, axis=1)
+        record = tuple(dict.fromkeys(("qpos", *record)))
+        out = self.sim.rollout(steps * self.task.n_sub_steps, control=control, record=record, ids=ids)
+        out = {k: v[:, self.task.n_sub_steps - 1::self.task.n_sub_steps] for k, v in out.items()}
+        # As in a step: MuJoCo warned, or a leg joint went past the limit (NaN included).
+        folded = ~(np.abs(out["qpos"][..., self.layout.leg]).max(axis=(1, 2)) <= T.LEG_ANGLE_LIMIT)
+        diverged = (T.warning_count(self.sim.warning[ids]) > before) | folded
+        self._reset_sims(ids)
+        return out, diverged
+
     # EnvBase -------------------------------------------------------------
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
         mask = None if tensordict is None else tensordict.get("_reset", None)

@@ -29,5 +29,7 @@ EXPERIMENTS = {
         Experiment("adaptation", "tendon_rl.experiments.adaptation", 50, (7000.0, 1000.0),
                    "paper Fig. 4", stiffness_meaning="[A, B]: the stiffness before and after the change, N/m",
                    stiffness_count=2),
+        Experiment("locomotion_g2p", "tendon_rl.experiments.locomotion_g2p", 100, PUBLISHED_STIFFNESS,
+                   "paper Fig. 5"),
     )
 }

@@ -1,5 +1,8 @@
-"""``algo=g2p``: one G2P run in the air: babble -> train the map -> cyclical and
-point-to-point attempts (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P`).
+"""``algo=g2p``: one G2P run (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P`).
+
+In the air (the default): babble -> train the map -> cyclical and point-to-point
+attempts. ``task=walk``: babble and train, then the locomotion search on the ``walk``
+body; the best attempt is recorded to rerun.
 
 ``python -m tendon_rl.train algo=g2p stiffness=7000 seed=3`` is run 3 of
 ``python -m tendon_rl.reproduce experiment=stiffness_sweep`` at K = 7000.
@@ -7,6 +10,7 @@ point-to-point attempts (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -18,12 +22,22 @@ from omegaconf import DictConfig  # noqa: E402
 
 from tendon_rl import targets, tracking  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P, G2PConfig  # noqa: E402
+from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.algos.registry import register  # noqa: E402
 from tendon_rl.config import ConfigError  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
 from tendon_rl.experiments.common import JOINT_NAMES, p2p_target  # noqa: E402
 
 IN_AIR_TASKS = ("babble", "cyclical", "p2p")
+TASKS = (*IN_AIR_TASKS, "walk")
+
+
+@dataclass
+class G2PAlgoConfig(G2PConfig):
+    """G2P: in the air (task babble, cyclical or p2p: both attempts follow babbling), or
+    walking (task=walk: the locomotion search with the babbled map)."""
+
+    locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
 
 
 def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
@@ -51,17 +65,45 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
         plt.close(fig)
 
 
+def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
+    """The locomotion search of one run; its best attempt is recorded to rerun."""
+    from tendon_rl.recording import record_trajectory
+
+    found = search(g2p, [cfg.stiffness], cfg.algo.locomotion)
+    metrics = {"diverged": bool(g2p.diverged[0]), "success": bool(found["success"][0]),
+               "reward": float(found["reward"][0]), "energy": float(found["energy"][0]),
+               "exploration_attempts": int(found["exploration_attempts"][0]),
+               "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
+    features = found["features"][0]
+    if np.isfinite(features).all():
+        metrics["features"] = features.tolist()
+        walker = Walker(g2p, [cfg.stiffness], cfg.algo.locomotion)
+        command = g2p.trainer.predict(attempt_kinematics(features[None], cfg.algo.locomotion.steps, g2p.dt))
+        out, _ = walker.env.play(command, record=("act",))
+        x = out["qpos"][0][:, walker.x]
+        record_trajectory(run_dir / "best_walk.rrd", walker.env.model, out["qpos"][0], dt=g2p.dt,
+                          activation=out["act"][0], contacts=True, extra_scalars={"chassis_x": x},
+                          name=f"tendon_rl_g2p_walk_k{cfg.stiffness:g}_s{cfg.seed}")
+    return metrics
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    if cfg.task not in IN_AIR_TASKS:
-        raise ConfigError(f"algo=g2p runs in the air: task must be one of {', '.join(IN_AIR_TASKS)} "
-                          f"(cyclical and p2p attempts follow babbling in each); got {cfg.task!r}")
+    if cfg.task not in TASKS:
+        raise ConfigError(f"algo=g2p: task must be one of {', '.join(TASKS)} (babble, cyclical and p2p: "
+                          f"both attempts in the air; walk: the locomotion search); got {cfg.task!r}")
     from tendon_rl.recording import record_trajectory
 
     c = cfg.algo
-    wandb_run = tracking.start(cfg, run_dir, name=f"g2p_k{cfg.stiffness:g}_s{cfg.seed}")
+    wandb_run = tracking.start(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}")
     g2p = G2P(c, [cfg.seed], **cfg.model)
     g2p.babble([cfg.stiffness])
     curves = g2p.fit()
+    if cfg.task == "walk":
+        metrics = walk(cfg, run_dir, g2p, curves)
+        if wandb_run is not None:
+            wandb_run.summary.update({f"eval/{k}": v for k, v in metrics.items() if not isinstance(v, list)})
+            wandb_run.finish()
+        return metrics
     n = c.attempt_samples
     attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [cfg.stiffness], "cyclical attempt"),
                 "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [cfg.stiffness], "p2p attempt")}
@@ -84,4 +126,4 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     return metrics
 
 
-register("g2p", G2PConfig, run)
+register("g2p", G2PAlgoConfig, run)
