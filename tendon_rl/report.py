@@ -11,6 +11,12 @@ columns of :data:`REQUIRED_COLUMNS`::
 * ``adaptation`` (paper Fig. 4): ``rmse`` per task and joint at ``step`` = attempt
   0..5, ``condition`` in ``A_A, A_B, B_A, B_B`` (babbled on, runs on); ``stiffness`` is
   the stiffness the map runs on.
+* ``locomotion_g2p`` (paper Fig. 5): ``task`` = "walk", ``condition`` = ``joint`` = "",
+  ``step`` = 0; per K and run: ``success`` (1.0 / 0.0: the best features, re-run, reach
+  3 m), ``exploration_attempts`` (1..100), ``reward`` (final chassis x, m) and ``energy``
+  (sum of activation squared over the attempt) of that re-run, present only for runs that
+  found features with a positive reward; a run whose simulation diverged has a single
+  ``diverged`` row (value 1.0).
 
 Runs are paired: run *i* used the same random streams at every stiffness and in every
 condition, so comparisons between stiffness values (or conditions) are made run by run.
@@ -18,11 +24,14 @@ condition, so comparisons between stiffness values (or conditions) are made run 
 Public functions:
 
 * :func:`read_results`, :func:`validate_results`: load / check a table (dtypes, NaN).
-* :func:`bootstrap_ci`, :func:`paired_bootstrap_ci`, :func:`wilcoxon_p`: statistics.
+* :func:`bootstrap_ci`, :func:`paired_bootstrap_ci`, :func:`unpaired_bootstrap_ci`,
+  :func:`wilson_ci`, :func:`wilcoxon_p`: statistics.
 * :func:`summarize`: n, mean, std, 95 % CI per cell.
+* :func:`locomotion_summary`: per K of the locomotion experiment, the success rate (Wilson
+  CI) and reward / energy over the successful runs only.
 * :func:`paired_comparisons`: each K against the lowest and highest K; changed against
   unchanged stiffness in the adaptation experiment.
-* :func:`evaluate_claims`: the paper's claims 1-3 as HOLDS / DOES NOT HOLD /
+* :func:`evaluate_claims`: the paper's claims 1-4 as HOLDS / DOES NOT HOLD /
   NOT TESTABLE, with the rule and the numbers behind each verdict.
 * :func:`make_figures`, :func:`write_report`: PNG figures and ``report.md``.
 
@@ -40,6 +49,7 @@ import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from statistics import NormalDist
 from typing import Iterable, Sequence
 
 import numpy as np
@@ -62,6 +72,18 @@ ROW_KEYS: tuple[str, ...] = CELL_KEYS + ("run",)
 
 SWEEP = "stiffness_sweep"
 ADAPTATION = "adaptation"
+LOCOMOTION = "locomotion_g2p"
+EXPERIMENT_ORDER = (SWEEP, ADAPTATION, LOCOMOTION)
+#: Metrics of the locomotion experiment, one value per (stiffness, run).
+LOCOMOTION_METRICS = ("success", "exploration_attempts", "reward", "energy", "diverged")
+#: Columns of :func:`locomotion_summary`.
+LOCOMOTION_COLUMNS = ["stiffness", "quantity", "n", "mean", "std", "ci_lo", "ci_hi", "ci_method"]
+#: Distance (m) a successful G2P run reaches (drawn in Fig. 5b).
+LOCOMOTION_THRESHOLD = 3.0
+#: Claim 4a: "succeeds" at a K = a success rate of at least this.
+LOCOMOTION_MIN_RATE = 0.5
+#: Claim 4b: a K enters the energy comparison with at least this many successful runs.
+LOCOMOTION_MIN_SUCCESSES = 3
 TASK_ORDER = ("cyclical", "p2p")
 JOINT_ORDER = ("hip", "knee", "mean")
 CONDITION_ORDER = ("A_A", "A_B", "B_B", "B_A")
@@ -208,6 +230,55 @@ def paired_bootstrap_ci(a, b, n_boot: int = 2000, level: float = 0.95, seed: int
     return bootstrap_ci(a - b, n_boot=n_boot, level=level, seed=seed)
 
 
+def unpaired_bootstrap_ci(a, b, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap CI of ``mean(a) - mean(b)`` for two independent samples.
+
+    Each of the ``n_boot`` resamples draws ``a`` and ``b`` separately, with replacement and
+    at their own sizes (the samples may differ in length), with
+    ``numpy.random.default_rng(seed)``. Both samples constant gives ``(d, d)``.
+    """
+    a, b = _as_1d(a), _as_1d(b)
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if n_boot < 1:
+        raise ValueError(f"n_boot must be >= 1, got {n_boot}")
+    d = float(a.mean() - b.mean())
+    if np.all(a == a[0]) and np.all(b == b[0]):
+        return d, d
+    rng = np.random.default_rng(seed)
+    ma = a[rng.integers(0, a.size, size=(n_boot, a.size))].mean(axis=1)
+    mb = b[rng.integers(0, b.size, size=(n_boot, b.size))].mean(axis=1)
+    alpha = 1.0 - level
+    lo, hi = np.quantile(ma - mb, [alpha / 2.0, 1.0 - alpha / 2.0])
+    return float(lo), float(hi)
+
+
+def wilson_ci(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of the proportion ``successes / n``.
+
+    Needs integer counts with ``n >= 1`` and ``0 <= successes <= n``. The interval lies
+    in [0, 1] and, unlike the normal (Wald) interval, has a width at 0 or n successes
+    (3 of 4: about [0.3006, 0.9544]; 0 of n starts at exactly 0, n of n ends at 1).
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level}")
+    if float(n) != int(n) or float(successes) != int(successes):
+        raise ValueError(f"counts must be integers, got {successes} of {n}")
+    n, successes = int(n), int(successes)
+    if n < 1:
+        raise ValueError(f"need at least one trial, got n = {n}")
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in [0, n], got {successes} of {n}")
+    z = NormalDist().inv_cdf(0.5 + level / 2.0)
+    p = successes / n
+    z2n = z * z / n
+    centre = (p + z2n / 2.0) / (1.0 + z2n)
+    half = z * math.sqrt(p * (1.0 - p) / n + z2n / (4.0 * n)) / (1.0 + z2n)
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return float(lo), float(hi)
+
+
 def wilcoxon_p(diffs) -> tuple[float, str]:
     """Two-sided Wilcoxon signed-rank p-value of paired differences, and a note.
 
@@ -303,6 +374,87 @@ def _paired(a: pd.Series, b: pd.Series) -> tuple[np.ndarray, np.ndarray]:
     """Values of two run-indexed series on the runs both have, in run order."""
     common = a.index.intersection(b.index).sort_values()
     return a.loc[common].to_numpy(float), b.loc[common].to_numpy(float)
+
+
+_RUN_COLUMNS = ["stiffness", "run", "diverged", "success", "exploration_attempts", "reward", "energy"]
+
+
+def _locomotion_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per (stiffness, run) of the locomotion experiment, in (stiffness, run) order.
+
+    Columns: stiffness, run, ``diverged`` and ``success`` (bool; a diverged run is not
+    successful), ``exploration_attempts``, ``reward``, ``energy`` (float, NaN where the run
+    has no such row: internal only, every caller drops the NaN). A run counts when it has a
+    ``success`` or a ``diverged`` row. Raises ``ValueError`` for a ``success`` value other
+    than 0 or 1, or for a (stiffness, run, metric) given more than once.
+    """
+    e = df[(df["experiment"] == LOCOMOTION) & df["metric"].isin(LOCOMOTION_METRICS)]
+    if not len(e):
+        return pd.DataFrame(columns=_RUN_COLUMNS)
+    bad = (e["metric"] == "success") & ~e["value"].isin([0.0, 1.0])
+    if bad.any():
+        raise ValueError(
+            f"{LOCOMOTION}: 'success' must be 1.0 or 0.0; row(s) {_rows_text(e.index[bad])} hold "
+            f"{sorted(set(e.loc[bad, 'value'].tolist()))[:5]}")
+    dup = e.duplicated(["stiffness", "run", "metric"], keep=False)
+    if dup.any():
+        raise ValueError(
+            f"{LOCOMOTION}: more than one value per (stiffness, run, metric) at row(s) "
+            f"{_rows_text(e.index[dup])}")
+    wide = e.pivot(index=["stiffness", "run"], columns="metric", values="value")
+    wide = wide.reindex(columns=list(LOCOMOTION_METRICS))
+    diverged = wide["diverged"].fillna(0.0).to_numpy() != 0
+    counted = diverged | wide["success"].notna().to_numpy()
+    out = pd.DataFrame({
+        "stiffness": wide.index.get_level_values("stiffness").to_numpy(float),
+        "run": wide.index.get_level_values("run").to_numpy(np.int64),
+        "diverged": diverged,
+        "success": (wide["success"].to_numpy() == 1.0) & ~diverged,
+        "exploration_attempts": wide["exploration_attempts"].to_numpy(float),
+        "reward": wide["reward"].to_numpy(float),
+        "energy": wide["energy"].to_numpy(float),
+    })
+    return out[counted].sort_values(["stiffness", "run"]).reset_index(drop=True)
+
+
+def locomotion_summary(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Per K of ``locomotion_g2p``: success rate, and reward / energy over successful runs.
+
+    Long format, columns :data:`LOCOMOTION_COLUMNS`; one row per (stiffness, quantity):
+
+    * ``success_rate``: ``n`` = runs at that K (a run with a ``success`` or ``diverged``
+      row; a diverged run counts as not successful), ``mean`` = successful / n, ``std``
+      of the 0/1 outcomes (ddof = 1; 0 when n = 1), Wilson score interval
+      (:func:`wilson_ci`, ``ci_method`` = "wilson").
+    * ``diverged_rate``: the same for the runs whose simulation diverged.
+    * ``exploration_attempts``: over every run with a value (diverged runs have none).
+    * ``reward_successful``, ``energy_successful``: over the successful runs only
+      (success = 1) that have the value.
+
+    The last three carry mean, std (ddof = 1) and the percentile bootstrap CI of the mean
+    (:func:`bootstrap_ci`, ``ci_method`` = "bootstrap"); their row is absent where no run
+    qualifies (e.g. no successful run at that K). Empty without locomotion rows. No NaN.
+    """
+    df = validate_results(df)
+    runs = _locomotion_runs(df)
+    rows = []
+    for k, g in runs.groupby("stiffness", sort=True):
+        n = len(g)
+        for q in ("success", "diverged"):
+            x = g[q].to_numpy(float)
+            lo, hi = wilson_ci(int(x.sum()), n, level=level)
+            rows.append((float(k), f"{q}_rate", n, float(x.mean()), float(x.std(ddof=1)) if n > 1 else 0.0,
+                         lo, hi, "wilson"))
+        for q, col, sel in (("exploration_attempts", "exploration_attempts", np.ones(n, bool)),
+                            ("reward_successful", "reward", g["success"].to_numpy()),
+                            ("energy_successful", "energy", g["success"].to_numpy())):
+            v = g.loc[sel, col].dropna().to_numpy(float)
+            if v.size == 0:
+                continue
+            lo, hi = bootstrap_ci(v, n_boot=n_boot, level=level, seed=seed)
+            rows.append((float(k), q, int(v.size), float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0,
+                         lo, hi, "bootstrap"))
+    return pd.DataFrame(rows, columns=LOCOMOTION_COLUMNS)
 
 
 @dataclass
@@ -621,11 +773,110 @@ def _claim3(df: pd.DataFrame, n_boot: int, level: float, seed: int) -> Claim:
     return Claim("3", statement, "Fig. 4", [chk_a, chk_b])
 
 
+def _claim4(df: pd.DataFrame, n_boot: int, level: float, seed: int) -> Claim:
+    statement = "G2P locomotion succeeds except at very high K; energy is lowest at mid-range K."
+    lo_mid, hi_mid = MID_RANGE
+    min_rate, min_succ = LOCOMOTION_MIN_RATE, LOCOMOTION_MIN_SUCCESSES
+    rule_a = (f"Success rate per K = successful runs / runs at that K (a run whose simulation "
+              f"diverged counts as not successful), with its {level:.0%} Wilson score interval. "
+              f"Requires at least 3 K values and a highest K above {_fk(hi_mid)} N/m (the 'very "
+              f"high' K). HOLDS if the success rate at every K below the highest K is >= "
+              f"{min_rate:g}, AND the success rate at the highest K is lower than the highest "
+              f"success rate among the other K values. Whether the Wilson intervals of the highest "
+              f"K and of that best other K overlap is reported, not required.")
+    rule_b = (f"Energy = sum of activation squared over the attempt, averaged over the successful "
+              f"runs (success = 1) at each K only. A K is eligible with at least {min_succ} "
+              f"successful runs that have an energy value. Requires at least 3 K values, a lowest "
+              f"K below {_fk(lo_mid)} N/m that is eligible, and an eligible K in the mid-range "
+              f"[{_fk(lo_mid)}, {_fk(hi_mid)}] N/m. HOLDS if the eligible K with the lowest mean "
+              f"energy lies in the mid-range AND its mean energy is lower than at the lowest K, "
+              f"with the {level:.0%} bootstrap CI of the difference (that K minus the lowest K) "
+              f"entirely below 0. The CI is unpaired (each K's successful runs resampled "
+              f"independently), because the sets of successful runs differ between K.")
+    st_a = "Locomotion succeeds at every K below the highest K, and less often at the highest K."
+    st_b = "Over successful runs, mean energy is lowest at a mid-range K (and lower than at the lowest K)."
+    runs = _locomotion_runs(df)
+    ks = sorted(runs["stiffness"].unique()) if len(runs) else []
+    reason = ""
+    if not len(runs):
+        reason = f"no success or diverged rows in the {LOCOMOTION} experiment"
+    elif len(ks) < 3:
+        reason = f"needs at least 3 stiffness values, the table has {len(ks)}"
+    if reason:
+        return Claim("4", statement, "Fig. 5", [_untestable("4a", st_a, rule_a, reason),
+                                                  _untestable("4b", st_b, rule_b, reason)])
+    k_lo, k_hi = ks[0], ks[-1]
+    by_k = {k: runs[runs["stiffness"] == k] for k in ks}
+
+    # 4a
+    if not k_hi > hi_mid:
+        chk_a = _untestable("4a", st_a, rule_a,
+                            f"the highest K in the table ({_fk(k_hi)}) is not above the mid-range")
+    else:
+        n = {k: len(g) for k, g in by_k.items()}
+        s = {k: int(g["success"].sum()) for k, g in by_k.items()}
+        rate = {k: s[k] / n[k] for k in ks}
+        ci = {k: wilson_ci(s[k], n[k], level=level) for k in ks}
+        div = {k: int(g["diverged"].sum()) for k, g in by_k.items()}
+        ev = [f"success rate per K (successful / runs, {level:.0%} Wilson CI): " + ", ".join(
+            f"{_fk(k)}: {s[k]}/{n[k]} = {_f(rate[k], 3)} [{_f(ci[k][0], 3)}, {_f(ci[k][1], 3)}]" for k in ks)]
+        ev.append("diverged runs (counted as not successful): "
+                  + (", ".join(f"K = {_fk(k)}: {d}" for k, d in div.items() if d) or "none"))
+        below = [k for k in ks[:-1] if rate[k] < min_rate]
+        ok1 = not below
+        ev.append(f"every K below {_fk(k_hi)} has a success rate >= {min_rate:g}: "
+                  + ("yes" if ok1 else "no (" + ", ".join(f"K = {_fk(k)}: {_f(rate[k], 3)}" for k in below) + ")"))
+        best = max(ks[:-1], key=lambda k: rate[k])
+        ok2 = rate[k_hi] < rate[best]
+        overlap = ci[k_hi][1] >= ci[best][0] and ci[best][1] >= ci[k_hi][0]
+        ev.append(f"highest K = {_fk(k_hi)}: {_f(rate[k_hi], 3)} vs the best other K = {_fk(best)}: "
+                  f"{_f(rate[best], 3)}; lower: {'yes' if ok2 else 'no'}; their Wilson intervals "
+                  f"{'overlap' if overlap else 'do not overlap'} (reported, not required)")
+        chk_a = Check("4a", st_a, rule_a, HOLDS if ok1 and ok2 else FAILS, ev)
+
+    # 4b
+    energy = {k: g.loc[g["success"].to_numpy(), "energy"].dropna().to_numpy(float) for k, g in by_k.items()}
+    eligible = [k for k in ks if energy[k].size >= min_succ]
+    mid = [k for k in eligible if lo_mid <= k <= hi_mid]
+    counts = ", ".join(f"{_fk(k)}: {energy[k].size}" for k in ks)
+    if not k_lo < lo_mid:
+        chk_b = _untestable("4b", st_b, rule_b,
+                            f"the lowest K in the table ({_fk(k_lo)}) is not below the mid-range")
+    elif k_lo not in eligible:
+        chk_b = _untestable("4b", st_b, rule_b,
+                            f"the lowest K ({_fk(k_lo)}) has {energy[k_lo].size} successful run(s) with an "
+                            f"energy value, needs {min_succ}")
+    elif not mid:
+        chk_b = _untestable("4b", st_b, rule_b,
+                            f"no mid-range K has {min_succ} or more successful runs with an energy value "
+                            f"(per K: {counts})")
+    else:
+        means = {k: float(energy[k].mean()) for k in eligible}
+        ev = ["mean energy over successful runs per eligible K: "
+              + ", ".join(f"{_fk(k)}: {_f(means[k])} (n = {energy[k].size})" for k in eligible)]
+        left = [k for k in ks if k not in eligible]
+        if left:
+            ev.append(f"not eligible (fewer than {min_succ} successful runs): "
+                      + ", ".join(f"{_fk(k)} (n = {energy[k].size})" for k in left))
+        k_min = min(eligible, key=lambda k: means[k])
+        in_mid = lo_mid <= k_min <= hi_mid
+        ev.append(f"lowest mean energy at K = {_fk(k_min)}; in the mid-range: {'yes' if in_mid else 'no'}")
+        k_cmp = k_min if in_mid else min(mid, key=lambda k: means[k])
+        d = means[k_cmp] - means[k_lo]
+        lo, hi = unpaired_bootstrap_ci(energy[k_cmp], energy[k_lo], n_boot=n_boot, level=level, seed=seed)
+        lower = d < 0 and hi < 0
+        ev.append(f"{'' if in_mid else 'best mid-range '}K = {_fk(k_cmp)} minus K = {_fk(k_lo)} (lowest): "
+                  f"{_f(d)} [{_f(lo)}, {_f(hi)}] (unpaired bootstrap, n = {energy[k_cmp].size} and "
+                  f"{energy[k_lo].size}): {'lower' if lower else 'not lower'}")
+        chk_b = Check("4b", st_b, rule_b, HOLDS if in_mid and lower else FAILS, ev)
+    return Claim("4", statement, "Fig. 5", [chk_a, chk_b])
+
+
 def evaluate_claims(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> list[Claim]:
     """The paper's claims whose experiment is in the table.
 
     stiffness_sweep rows -> claims 1 (Fig. 2) and 2 (Fig. 3); adaptation rows -> claim 3
-    (Fig. 4). A claim whose data is incomplete is NOT TESTABLE, with the reason. The rules
+    (Fig. 4); locomotion_g2p rows -> claim 4 (Fig. 5). A claim whose data is incomplete is NOT TESTABLE, with the reason. The rules
     are in each :class:`Check`'s ``rule`` (and in report.md).
     """
     df = validate_results(df)
@@ -635,6 +886,8 @@ def evaluate_claims(df: pd.DataFrame, n_boot: int = 2000, level: float = 0.95, s
         claims += [_claim1(df, n_boot, level, seed), _claim2(df, n_boot, level, seed)]
     if ADAPTATION in exps:
         claims.append(_claim3(df, n_boot, level, seed))
+    if LOCOMOTION in exps:
+        claims.append(_claim4(df, n_boot, level, seed))
     return claims
 
 
@@ -718,7 +971,8 @@ def _k_colors(ks: Sequence[float]):
     return {k: cmap(i / max(n - 1, 1) * 0.9) for i, k in enumerate(ks)}  # by rank: K is uneven
 
 
-def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataFrame | None = None) -> list[Path]:
+def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataFrame | None = None,
+                 locomotion: pd.DataFrame | None = None) -> list[Path]:
     """Write the figures whose data is in the table; returns their paths.
 
     * ``fig2_training_mse.png``: mean training MSE per epoch, one line per K, shaded 95%
@@ -727,12 +981,19 @@ def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataF
       (joint mean) per K.
     * ``fig4_adaptation_<task>.png``: per task, mean RMSE (joint mean) vs attempt per
       condition with 95% CI error bars.
+    * ``fig5_locomotion.png``: three panels vs K (categorical axis): (a) success rate with
+      Wilson CI, (b) reward and (c) energy, mean over the successful runs with bootstrap
+      CI; a K without a successful run is left out of (b) and (c) and named in the panel.
+
+    ``summary`` (:func:`summarize`) and ``locomotion`` (:func:`locomotion_summary`) are
+    computed with default settings when not given.
     """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     import matplotlib.ticker  # noqa: F401  (matplotlib.ticker.MaxNLocator)
+    import matplotlib.transforms  # matplotlib.transforms.blended_transform_factory in Fig. 5
 
     df = validate_results(df)
     out_dir = Path(out_dir)
@@ -814,6 +1075,52 @@ def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataF
             ax.legend(title="condition (babbled on _ runs on)", fontsize=8, title_fontsize=8)
             ax.grid(alpha=0.3)
             paths.append(_save_fig(fig, out_dir / f"fig4_adaptation_{task}.png"))
+
+    # Fig. 5
+    loc = locomotion_summary(df) if locomotion is None else locomotion
+    if len(loc):
+        ks = sorted(loc["stiffness"].unique())
+        xpos = {k: i for i, k in enumerate(ks)}  # by rank: K is uneven
+        fig, axes = plt.subplots(1, 3, figsize=(3 * max(4.2, 0.45 * len(ks) + 2), 4.5))
+        panels = (("success_rate", "(a) success rate (95% Wilson CI)", "success rate", "tab:blue"),
+                  ("reward_successful", "(b) reward, successful runs (mean, 95% CI)",
+                   "final chassis x (m)", "tab:green"),
+                  ("energy_successful", "(c) energy, successful runs (mean, 95% CI)",
+                   "energy (sum of activation² over the attempt)", "tab:orange"))
+        for ax, (q, title, ylabel, color) in zip(axes, panels):
+            g = loc[loc["quantity"] == q].sort_values("stiffness")
+            if len(g):
+                x = [xpos[k] for k in g["stiffness"]]
+                yerr = np.vstack([g["mean"] - g["ci_lo"], g["ci_hi"] - g["mean"]]).clip(min=0)
+                ax.errorbar(x, g["mean"], yerr=yerr, color=color, marker="o", capsize=3, ls="none")
+                line = np.full(len(ks), np.nan)  # the line breaks at a K without a value
+                line[x] = g["mean"].to_numpy()
+                ax.plot(range(len(ks)), line, color=color, lw=1.5)
+            if q == "success_rate":
+                n = dict(zip(g["stiffness"], g["n"]))
+                for k, m in zip(g["stiffness"], g["mean"]):
+                    ax.annotate(f"{int(np.rint(m * n[k]))}/{int(n[k])}", (xpos[k], m), textcoords="offset points",
+                                xytext=(4, -4), ha="left", va="top", fontsize=7)
+                ax.set_ylim(-0.05, 1.12)
+            else:
+                blend = matplotlib.transforms.blended_transform_factory(ax.transData, ax.transAxes)
+                for k in ks:
+                    if k not in set(g["stiffness"]):  # marked where its point would be
+                        ax.text(xpos[k], 0.5, "no successful run", transform=blend, rotation=90,
+                                ha="center", va="center", fontsize=8, color="dimgrey")
+                if q == "reward_successful":
+                    ax.axhline(LOCOMOTION_THRESHOLD, color="grey", ls="--", lw=1,
+                               label=f"success threshold ({_fk(LOCOMOTION_THRESHOLD)} m)")
+                    ax.legend(fontsize=8, loc="lower right")
+            ax.set_xticks(range(len(ks)), [_fk(k) for k in ks], rotation=45)
+            ax.set_xlim(-0.5, len(ks) - 0.5)
+            ax.set_xlabel("tendon stiffness K (N/m)")
+            ax.set_ylabel(ylabel)
+            ax.set_title(title, fontsize=10)
+            ax.grid(alpha=0.3)
+        fig.suptitle("G2P locomotion on the walk body per stiffness")
+        fig.tight_layout()
+        paths.append(_save_fig(fig, out_dir / "fig5_locomotion.png"))
     return paths
 
 
@@ -823,7 +1130,7 @@ def make_figures(df: pd.DataFrame, out_dir: str | os.PathLike, summary: pd.DataF
 
 def _what_was_run(df: pd.DataFrame) -> list[str]:
     lines = ["## What was run", ""]
-    for exp in _ordered(df["experiment"].unique(), (SWEEP, ADAPTATION)):
+    for exp in _ordered(df["experiment"].unique(), EXPERIMENT_ORDER):
         e = df[df["experiment"] == exp]
         runs = e["run"].nunique()
         ks = sorted(e["stiffness"].unique())
@@ -851,9 +1158,46 @@ def _what_was_run(df: pd.DataFrame) -> list[str]:
     return lines
 
 
-def _summary_tables(summary: pd.DataFrame) -> list[str]:
+def _locomotion_table(loc: pd.DataFrame, level: float) -> list[str]:
+    """The per-K table of :func:`locomotion_summary` (``loc``)."""
+    ks = sorted(loc["stiffness"].unique())
+    lines = [f"G2P locomotion per K. Success rate = successful runs / runs at that K (a run whose "
+             f"simulation diverged counts as not successful) with its {level:.0%} Wilson score "
+             f"interval. Reward (final chassis x, m) and energy (sum of activation² over the "
+             f"attempt) of the best features re-run: mean ± std [{level:.0%} bootstrap CI] over "
+             f"the successful runs only (success = 1), n = their number. Exploration attempts: "
+             f"mean ± std [{level:.0%} bootstrap CI] over all runs that have a value (diverged runs "
+             f"have none).", ""]
+    rows, none = [], []
+    for k in ks:
+        g = loc[loc["stiffness"] == k].set_index("quantity")
+        sr, dr = g.loc["success_rate"], g.loc["diverged_rate"]
+        n = int(sr["n"])
+        n_succ = int(np.rint(sr["mean"] * n))
+        if n_succ == 0:
+            none.append(k)
+        row = [_fk(k), n, n_succ, f"{_f(sr['mean'])} [{_f(sr['ci_lo'])}, {_f(sr['ci_hi'])}]"]
+        for q in ("reward_successful", "energy_successful"):
+            if q in g.index:
+                row.append(f"{_cell(g.loc[q])} (n = {int(g.loc[q, 'n'])})")
+            else:
+                row.append("no successful run" if n_succ == 0 else "no value")
+        row.append(_cell(g.loc["exploration_attempts"]) if "exploration_attempts" in g.index else "-")
+        row.append(int(np.rint(dr["mean"] * n)))
+        rows.append(row)
+    lines += _md_table(["K (N/m)", "runs", "successful", f"success rate [{level:.0%} Wilson CI]",
+                        "reward (m), successful runs", "energy, successful runs",
+                        "exploration attempts, all runs", "diverged"], rows) + [""]
+    if none:
+        lines += [f"No successful run at K = {', '.join(_fk(k) for k in none)} N/m: no reward or "
+                  f"energy there (left out of Fig. 5b and 5c).", ""]
+    return lines
+
+
+def _summary_tables(summary: pd.DataFrame, locomotion: pd.DataFrame | None = None,
+                    level: float = 0.95) -> list[str]:
     lines = ["## Results (mean ± std [95% bootstrap CI] over runs)", ""]
-    for exp in _ordered(summary["experiment"].unique(), (SWEEP, ADAPTATION)):
+    for exp in _ordered(summary["experiment"].unique(), EXPERIMENT_ORDER):
         e = summary[summary["experiment"] == exp]
         lines += [f"### {exp}", ""]
         if exp == SWEEP:
@@ -908,6 +1252,9 @@ def _summary_tables(summary: pd.DataFrame) -> list[str]:
                         lines += _md_table(["condition", "runs on K (N/m)", "n"]
                                            + [f"attempt {s}" for s in steps], rows) + [""]
             other = e[e["metric"] != "rmse"]
+        elif exp == LOCOMOTION and locomotion is not None and len(locomotion):
+            lines += _locomotion_table(locomotion, level)
+            other = e[~e["metric"].isin(LOCOMOTION_METRICS)]
         else:
             other = e
         if len(other):
@@ -924,7 +1271,7 @@ def _comparison_tables(comp: pd.DataFrame) -> list[str]:
              "the mean difference; two-sided Wilcoxon signed-rank p.", ""]
     if not len(comp):
         return lines + ["No comparisons: the table has no run-paired RMSE values.", ""]
-    for exp in _ordered(comp["experiment"].unique(), (SWEEP, ADAPTATION)):
+    for exp in _ordered(comp["experiment"].unique(), EXPERIMENT_ORDER):
         c = comp[comp["experiment"] == exp]
         lines += [f"### {exp}", ""]
         if exp == SWEEP:
@@ -976,8 +1323,10 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
                  n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> list[Path]:
     """Write ``report.md``, ``summary.csv``, ``comparisons.csv`` and the figures into ``out_dir``.
 
+    With locomotion rows, also ``locomotion.csv`` (:func:`locomotion_summary`).
     ``report.md`` has: what was run (experiments, runs, stiffness values, conditions),
-    tables of mean ± std [95% CI] per stiffness/condition, task and metric, the paired
+    tables of mean ± std [95% CI] per stiffness/condition, task and metric (for
+    locomotion: success rate with Wilson CI, reward and energy over successful runs), the paired
     comparisons, the claims with verdicts and rules, and relative links to the figures.
     Every file is written to a temporary name in ``out_dir`` and moved into place with
     ``os.replace``; ``report.md`` is written last, so a complete report.md means the
@@ -989,11 +1338,15 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = summarize(df, n_boot=n_boot, level=level, seed=seed)
     comp = paired_comparisons(df, n_boot=n_boot, level=level, seed=seed)
+    loc = locomotion_summary(df, n_boot=n_boot, level=level, seed=seed)
     claims = evaluate_claims(df, n_boot=n_boot, level=level, seed=seed)
-    figs = make_figures(df, out_dir, summary=summary)
+    figs = make_figures(df, out_dir, summary=summary, locomotion=loc)
 
     written: list[Path] = []
-    for name, table in (("summary.csv", summary), ("comparisons.csv", comp)):
+    tables = [("summary.csv", summary), ("comparisons.csv", comp)]
+    if len(loc):
+        tables.append(("locomotion.csv", loc))
+    for name, table in tables:
         path = out_dir / name
         _atomic_write_bytes(path, table.to_csv(index=False).encode())
         written.append(path)
@@ -1004,13 +1357,19 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
               f"{level:.0%} percentile bootstrap CIs ({n_boot} resamples, seed {seed}); "
               f"std with ddof = 1 (0 for a single run).", ""]
     lines += _what_was_run(df)
-    lines += _summary_tables(summary)
+    lines += _summary_tables(summary, locomotion=loc, level=level)
     lines += _comparison_tables(comp)
     lines += _claims_section(claims)
     lines += ["## Figures", ""]
+    no_success = sorted(loc.loc[(loc["quantity"] == "success_rate") & (loc["mean"] == 0), "stiffness"])
     captions = {
         "fig2_training_mse.png": "Fig. 2: training MSE of the inverse map per epoch, per K (mean, 95% CI)",
         "fig3_rmse.png": "Fig. 3: RMSE (joint mean) per K, box plots over runs, one panel per task",
+        "fig5_locomotion.png": f"Fig. 5: G2P locomotion per K: (a) success rate ({level:.0%} Wilson CI), "
+                               f"(b) reward and (c) energy, mean over the successful runs ({level:.0%} "
+                               f"bootstrap CI)"
+                               + (f"; no successful run at K = {', '.join(_fk(k) for k in no_success)} N/m, "
+                                  "left out of (b) and (c)" if no_success else ""),
     }
     if not figs:
         lines.append("No figure: the table holds none of the experiments plotted here.")
@@ -1018,7 +1377,8 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
         cap = captions.get(p.name, f"Fig. 4: adaptation, {p.stem.removeprefix('fig4_adaptation_')} "
                                    "task: RMSE (joint mean) per attempt and condition (mean, 95% CI)")
         lines += [f"![{cap}]({p.name})", "", f"*{cap}* ([{p.name}]({p.name}))", ""]
-    lines += ["Full tables: [summary.csv](summary.csv), [comparisons.csv](comparisons.csv).", ""]
+    lines += ["Full tables: [summary.csv](summary.csv), [comparisons.csv](comparisons.csv)"
+              + (", [locomotion.csv](locomotion.csv)." if len(loc) else "."), ""]
     text = "\n".join(lines)
     if re.search(r"\b(nan|inf)\b", text, flags=re.IGNORECASE):  # a bug: inputs are validated
         raise RuntimeError("the report would contain NaN/inf; this is a bug in tendon_rl.report")

@@ -26,7 +26,7 @@ import pandas as pd
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from tendon_rl.algos.g2p.core import G2PConfig
+from tendon_rl.algos.g2p.core import G2PConfig, check_config
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.config import ConfigError, ModelConfig, validate_model
 from tendon_rl.experiments import EXPERIMENTS
@@ -80,6 +80,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
     if cfg.seed < 0:
         raise ConfigError(f"seed must be an integer >= 0; got {cfg.seed}")
     validate_model(cfg.model)
+    try:
+        check_config(cfg.g2p)
+    except ConfigError as e:
+        raise ConfigError(f"g2p.{e}") from None
     if cfg.out is None:
         cfg.out = str(Path("results") / exp.name)
     return cfg

@@ -292,3 +292,145 @@ def test_missing_columns_and_nan_raise(tmp_path):
     dup = pd.concat([df, df.iloc[[0]]], ignore_index=True)
     with pytest.raises(ValueError, match="repeat the key"):
         rp.validate_results(dup)
+
+
+# ----------------------------------------------------------------------------- locomotion (claim 4)
+
+LOCO_KS = [0.0, 1000.0, 4000.0, 7000.0, 20000.0]
+#: successful runs (of 8) per K, and mean energy of the successful runs: claim 4 holds
+LOCO_SUCCESS = {0.0: 8, 1000.0: 7, 4000.0: 8, 7000.0: 7, 20000.0: 2}
+LOCO_ENERGY = {0.0: 50.0, 1000.0: 45.0, 4000.0: 30.0, 7000.0: 34.0, 20000.0: 60.0}
+
+
+def locomotion_table(n_runs=8, ks=LOCO_KS, success=None, energy=None, diverged=None, seed=2):
+    """G2P locomotion rows: per K the first ``success[k]`` runs succeed (reward 3.5..5 m,
+    energy ~ N(energy[k], 2)); of the others, odd runs found something short of 3 m
+    (reward and energy rows, success 0) and even runs found nothing (success 0 only); the
+    last ``diverged[k]`` runs diverged (a single diverged row)."""
+    success = {**LOCO_SUCCESS, **(success or {})}
+    energy = {**LOCO_ENERGY, **(energy or {})}
+    diverged = diverged or {}
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in ks:
+        for r in range(n_runs):
+            base = {"experiment": "locomotion_g2p", "stiffness": k, "run": r, "task": "walk"}
+            if r >= n_runs - diverged.get(k, 0):
+                rows.append(row(**base, metric="diverged", value=1.0))
+                continue
+            ok = r < success.get(k, n_runs)
+            rows.append(row(**base, metric="success", value=float(ok)))
+            rows.append(row(**base, metric="exploration_attempts", value=float(5 + r if ok else 100)))
+            if ok or r % 2:
+                rows.append(row(**base, metric="reward", value=rng.uniform(3.5, 5.0) if ok else 1.5))
+                rows.append(row(**base, metric="energy",
+                                value=energy.get(k, 40.0) + 2 * rng.normal() if ok else 5.0))
+    return pd.DataFrame(rows)
+
+
+def test_wilson_and_unpaired_bootstrap():
+    lo, hi = rp.wilson_ci(3, 4)
+    assert lo == pytest.approx(0.3006, abs=1e-4) and hi == pytest.approx(0.9544, abs=1e-4)
+    assert rp.wilson_ci(0, 5)[0] == 0.0 and rp.wilson_ci(5, 5)[1] == 1.0
+    assert rp.wilson_ci(0, 5)[1] == pytest.approx(0.4345, abs=1e-4)
+    for bad in ((1, 0), (5, 4), (-1, 4), (1.5, 4)):
+        with pytest.raises(ValueError):
+            rp.wilson_ci(*bad)
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(0, 1, 400), rng.normal(1, 1, 300)  # different sizes: unpaired
+    lo, hi = rp.unpaired_bootstrap_ci(a, b, seed=1)
+    assert (lo, hi) == rp.unpaired_bootstrap_ci(a, b, seed=1)
+    assert lo < a.mean() - b.mean() < hi < 0
+    assert hi - lo == pytest.approx(2 * 1.96 * np.sqrt(1 / 400 + 1 / 300), rel=0.2)
+    assert rp.unpaired_bootstrap_ci([2.0, 2.0], [1.0]) == (1.0, 1.0)
+
+
+def test_locomotion_summary_hand_made_case():
+    df = locomotion_table(n_runs=4, ks=[0.0], success={0.0: 3})
+    loc = rp.locomotion_summary(df, n_boot=200).set_index("quantity")
+    assert not loc.isna().any().any()
+    sr = loc.loc["success_rate"]
+    assert sr.n == 4 and sr["mean"] == 0.75 and sr.ci_method == "wilson"
+    assert (sr.ci_lo, sr.ci_hi) == pytest.approx(rp.wilson_ci(3, 4))
+    succ = df[(df.run < 3)]
+    for q, m in (("reward_successful", "reward"), ("energy_successful", "energy")):
+        v = succ[succ.metric == m]["value"]
+        assert loc.loc[q, "n"] == 3 and loc.loc[q, "mean"] == pytest.approx(v.mean())  # run 3 (1.5 m) left out
+    assert loc.loc["exploration_attempts", "n"] == 4
+    assert loc.loc["exploration_attempts", "mean"] == pytest.approx((5 + 6 + 7 + 100) / 4)
+    assert loc.loc["diverged_rate", "mean"] == 0
+
+
+def test_claim4_holds_on_a_table_built_to_agree_with_the_paper():
+    c = claims_by_id(locomotion_table())["4"]
+    assert c.figure == "Fig. 5"
+    assert [k.verdict for k in c.checks] == [rp.HOLDS, rp.HOLDS] and c.verdict == rp.HOLDS
+    ev = " ".join(c.checks[0].evidence)
+    assert "20000: 2/8 = 0.25" in ev and "best other K = 0: 1" in ev
+    assert "lowest mean energy at K = 4000; in the mid-range: yes" in " ".join(c.checks[1].evidence)
+
+
+def test_claim4_fails_when_success_collapses_at_mid_k_or_energy_is_lowest_at_k0():
+    c = claims_by_id(locomotion_table(success={4000.0: 2}))["4"]
+    assert c.verdict == rp.FAILS and c.checks[0].verdict == rp.FAILS
+    assert "no (K = 4000: 0.25)" in " ".join(c.checks[0].evidence)
+    c = claims_by_id(locomotion_table(success={20000.0: 8}))["4"]  # high K succeeds as well
+    assert c.checks[0].verdict == rp.FAILS
+    c = claims_by_id(locomotion_table(energy={0.0: 20.0}))["4"]
+    assert c.verdict == rp.FAILS and [k.verdict for k in c.checks] == [rp.HOLDS, rp.FAILS]
+    assert "lowest mean energy at K = 0; in the mid-range: no" in " ".join(c.checks[1].evidence)
+    # mid-range lowest, but not clearly below K = 0: the unpaired CI reaches 0
+    c = claims_by_id(locomotion_table(energy={0.0: 30.5, 1000.0: 40.0}))["4"]
+    assert c.checks[1].verdict == rp.FAILS and "not lower" in c.checks[1].evidence[-1]
+
+
+def test_claim4_not_testable_when_data_lacks():
+    c = claims_by_id(locomotion_table(n_runs=4, ks=[0.0, 4000.0]))["4"]
+    assert c.verdict == rp.NOT_TESTABLE and "at least 3 stiffness values" in c.checks[0].reason
+    c = claims_by_id(locomotion_table(n_runs=4, ks=[0.0, 2000.0, 7000.0]))["4"]
+    assert c.checks[0].verdict == rp.NOT_TESTABLE and "highest K" in c.checks[0].reason
+    assert c.checks[1].verdict == rp.HOLDS and c.verdict == rp.HOLDS
+    c = claims_by_id(locomotion_table(n_runs=4, success={0.0: 2}))["4"]  # 2 of 4: rate 0.5, 2 energies
+    assert c.checks[1].verdict == rp.NOT_TESTABLE and "lowest K (0) has 2 successful" in c.checks[1].reason
+    assert c.checks[0].verdict == rp.HOLDS and c.verdict == rp.HOLDS  # 4a decides
+    c = claims_by_id(locomotion_table(ks=[0.0, 1000.0, 20000.0]))["4"]
+    assert c.checks[1].verdict == rp.NOT_TESTABLE and "no mid-range K" in c.checks[1].reason
+
+
+def test_write_report_locomotion_section_figure_and_no_successful_run(tmp_path):
+    df = locomotion_table(success={20000.0: 0}, diverged={20000.0: 3})
+    paths = rp.write_report(df, tmp_path, n_boot=200)
+    assert {p.name for p in paths} == {"report.md", "summary.csv", "comparisons.csv", "locomotion.csv",
+                                       "fig5_locomotion.png"}
+    data = (tmp_path / "fig5_locomotion.png").read_bytes()
+    assert data[:8] == PNG and len(data) > 5000
+    text = (tmp_path / "report.md").read_text()
+    assert "nan" not in text.lower() and "inf" not in text.lower().replace("info", "")
+    assert "nan" not in (tmp_path / "locomotion.csv").read_text().lower()
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 20000 |"))
+    cells = [x.strip() for x in line.strip("|").split("|")]
+    assert cells[:4] == ["20000", "8", "0", "0 [0, 0.3244]"]  # Wilson upper bound of 0/8
+    assert cells[4] == cells[5] == "no successful run" and cells[-1] == "3"
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 1000 |"))
+    assert "| 8 | 7 | 0.875 [" in line and "(n = 7)" in line
+    assert "No successful run at K = 20000 N/m" in text
+    assert "no successful run at K = 20000 N/m, left out of (b) and (c)" in text  # caption
+    assert "](fig5_locomotion.png)" in text
+    assert "### Claim 4 (Fig. 5): **HOLDS**" in text
+    assert "diverged runs (counted as not successful): K = 20000: 3" in text
+    assert "| reward |" not in text  # no generic table for the locomotion metrics
+    loc = pd.read_csv(tmp_path / "locomotion.csv", keep_default_na=False)
+    assert not ((loc.stiffness == 20000) & loc.quantity.isin(["reward_successful", "energy_successful"])).any()
+
+
+def test_write_report_locomotion_with_other_experiments(tmp_path):
+    df = pd.concat([sweep_table(n_runs=3), locomotion_table(n_runs=4)], ignore_index=True)
+    names = {p.name for p in rp.write_report(df, tmp_path, n_boot=100)}
+    assert {"fig2_training_mse.png", "fig3_rmse.png", "fig5_locomotion.png", "locomotion.csv"} <= names
+    text = (tmp_path / "report.md").read_text()
+    assert text.index("### stiffness_sweep") < text.index("### locomotion_g2p")
+    assert "### Claim 4 (Fig. 5)" in text and "### Claim 2 (Fig. 3)" in text
+    bad = locomotion_table(n_runs=2)
+    bad.loc[bad.metric == "success", "value"] = 0.5
+    with pytest.raises(ValueError, match="'success' must be 1.0 or 0.0"):
+        rp.locomotion_summary(bad)

@@ -64,11 +64,13 @@ def test_adaptation_writes_errors_per_attempt_and_condition(tmp_path):
     (["experiment=adaptation", "stiffness=[1,2,3]"], "stiffness must have 2 values for adaptation"),
     (["experiment=nope"], "experiment must be one of stiffness_sweep, adaptation"),
     (["model.integrator=rk9"], "model.integrator must be one of"),
+    (["g2p.epochs=0"], "g2p.epochs must be an integer >= 1; got 0"),
+    (["g2p.val_fraction=1.5"], "g2p.val_fraction must be in [0, 1)"),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, overrides, message):
     out = tmp_path / "out"
     with pytest.raises(ConfigError) as e:
-        reproduce(config(*overrides, f"out={out}", *TINY))
+        reproduce(config(*TINY, *overrides, f"out={out}"))
     assert message in str(e.value)
     assert not out.exists()
 

@@ -21,7 +21,7 @@ import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
 from tendon_rl import targets, tracking  # noqa: E402
-from tendon_rl.algos.g2p.core import G2P, G2PConfig  # noqa: E402
+from tendon_rl.algos.g2p.core import G2P, G2PConfig, check_config  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.algos.registry import register  # noqa: E402
 from tendon_rl.config import ConfigError  # noqa: E402
@@ -94,6 +94,10 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     from tendon_rl.recording import record_trajectory
 
     c = cfg.algo
+    try:
+        check_config(c)
+    except ConfigError as e:
+        raise ConfigError(f"algo.{e}") from None
     wandb_run = tracking.start(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}")
     g2p = G2P(c, [cfg.seed], **cfg.model)
     g2p.babble([cfg.stiffness])

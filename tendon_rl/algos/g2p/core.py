@@ -18,6 +18,7 @@ from tqdm import tqdm
 from tendon_rl import seeding, targets
 from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector, ReplayPolicy
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
+from tendon_rl.envs.tasks import PHYSICS_DT
 
 
 @dataclass
@@ -38,6 +39,36 @@ class G2PConfig:
     attempt_samples: int = 3000  # 30 s tasks
     p2p_levels: int = 10  # postures of a point-to-point target, each held attempt_samples / p2p_levels
     adaptation_refinements: int = 5  # refinement rounds after a stiffness change (Experiment 2)
+
+
+def check_config(c) -> None:
+    """Raise ``ConfigError`` naming the first G2P option (``prefix.field``) that is not allowed."""
+    from tendon_rl.config import ConfigError
+
+    def at_least(name, low):
+        v = getattr(c, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            raise ConfigError(f"{name} must be an integer >= {low}; got {v!r}")
+
+    def fraction(name, high_open=True):
+        v = getattr(c, name)
+        if not (0.0 <= v < 1.0 if high_open else 0.0 <= v <= 1.0):
+            raise ConfigError(f"{name} must be in [0, 1{')' if high_open else ']'}; got {v!r}")
+
+    for name in ("babbling_samples", "hidden", "batch_size", "epochs", "attempt_samples", "p2p_levels"):
+        at_least(name, 1)
+    for name in ("babbling_discard", "refine_epochs", "adaptation_refinements"):
+        at_least(name, 0)
+    if c.babbling_discard >= c.babbling_samples:
+        raise ConfigError(f"babbling_discard must be < babbling_samples ({c.babbling_samples}); got {c.babbling_discard}")
+    if c.attempt_samples % c.p2p_levels:
+        raise ConfigError(f"attempt_samples ({c.attempt_samples}) must be a multiple of p2p_levels ({c.p2p_levels})")
+    fraction("val_fraction")
+    fraction("refine_drop")
+    fraction("rmse_skip")
+    fraction("p_jump", high_open=False)
+    if not c.lr > 0:
+        raise ConfigError(f"lr must be > 0; got {c.lr!r}")
 
 
 def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
@@ -71,9 +102,11 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
 class G2P:
     """A batch of G2P runs, one per (stiffness, seed); seeds pair runs across stiffness."""
 
-    def __init__(self, cfg: G2PConfig, seeds, dt: float = 0.01, progress: bool = True, **model_options):
-        self.cfg, self.seeds, self.dt, self.progress = cfg, list(seeds), dt, progress
+    def __init__(self, cfg: G2PConfig, seeds, progress: bool = True, **model_options):
+        self.cfg, self.seeds, self.progress = cfg, list(seeds), progress
         self.model_options = model_options
+        # The control period of the air tasks: one physics step.
+        self.dt = float(model_options.get("timestep", PHYSICS_DT))
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
         self.inverse_map = make_inverse_map([seeding.torch_generator(r) for r in rngs], cfg.hidden)
         self.trainer = InverseMapTrainer(self.inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
@@ -145,26 +178,6 @@ class G2P:
         out.seeds = [self.seeds[i] for i in index.tolist()]
         out.diverged = self.diverged[index.numpy()].copy()
         out.data = None if self.data is None else self.data[index].clone()
-        net = self.inverse_map.module
-        gens = [torch.Generator() for _ in out.seeds]
-        out.inverse_map = make_inverse_map(gens, self.cfg.hidden)
-        with torch.no_grad():
-            for dst, src in zip(out.inverse_map.parameters(), net.parameters()):
-                dst.copy_(src[index])
-        out.trainer = InverseMapTrainer(out.inverse_map, [np.random.default_rng(0)] * len(out.seeds),
-                                        lr=self.cfg.lr, batch_size=self.cfg.batch_size,
-                                        val_fraction=self.cfg.val_fraction)
-        # Each copy carries on its run's shuffling stream and Adam state.
-        out.trainer.generators = []
-        for i in index.tolist():
-            g = torch.Generator()
-            g.set_state(self.trainer.generators[i].get_state())
-            out.trainer.generators.append(g)
-        src_state = self.trainer.optimizer.state
-        for dst_p, src_p in zip(out.inverse_map.parameters(), net.parameters()):
-            if src_p in src_state:
-                st = src_state[src_p]
-                out.trainer.optimizer.state[dst_p] = {
-                    k: (v[index].clone() if torch.is_tensor(v) and v.dim() > 0 else (v.clone() if torch.is_tensor(v) else v))
-                    for k, v in st.items()}
+        out.trainer = self.trainer.select(index)
+        out.inverse_map = out.trainer.inverse_map
         return out

@@ -142,6 +142,30 @@ class InverseMapTrainer:
                 progress.update(1)
         return {"train_mse": train_mse, "val_mse": val_mse}
 
+    def select(self, index) -> "InverseMapTrainer":
+        """A trainer of copies of members ``index`` (a member may be copied several times):
+        their parameters, Adam state and shuffling streams, each carrying on as its source would."""
+        index = torch.as_tensor(index)
+        src = self.inverse_map.module
+        out = InverseMapTrainer.__new__(InverseMapTrainer)
+        out.batch_size, out.val_fraction = self.batch_size, self.val_fraction
+        out.inverse_map = make_inverse_map([torch.Generator() for _ in range(len(index))], src.sizes[1])
+        out.loss = InverseMapLoss(out.inverse_map)
+        out.optimizer = torch.optim.Adam(out.inverse_map.parameters(), **{
+            k: v for k, v in self.optimizer.param_groups[0].items() if k in ("lr", "betas", "eps")})
+        with torch.no_grad():
+            for dst, p in zip(out.inverse_map.parameters(), src.parameters()):
+                dst.copy_(p[index])
+                state = self.optimizer.state.get(p)
+                if state:
+                    out.optimizer.state[dst] = {k: v[index].clone() if v.dim() else v.clone()
+                                                for k, v in state.items()}
+        out.generators = []
+        for i in index.tolist():
+            out.generators.append(torch.Generator())
+            out.generators[-1].set_state(self.generators[i].get_state())
+        return out
+
     @torch.no_grad()
     def predict(self, kinematics: np.ndarray) -> np.ndarray:
         """Activations ``[E, T, 3]`` the maps give for kinematics ``[E, T, 6]``."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import filtfilt
+from tqdm import tqdm
 
 from tendon_rl import seeding, targets
 
@@ -117,7 +118,11 @@ def search(g2p, stiffness, cfg: LocomotionConfig) -> dict[str, np.ndarray]:
         exploiting = (best >= cfg.threshold) & (exploited < cfg.exploitation)
         return exploring | exploiting
 
+    bar = tqdm(total=cfg.max_exploration + cfg.exploitation, desc="search rounds", unit="round",
+               disable=not getattr(g2p, "progress", False), leave=False)
     while (active := np.flatnonzero(searching())).size:
+        bar.update(1)
+        bar.set_postfix(searching=len(active), walked_3m=int((best >= cfg.threshold).sum()))
         features = np.empty((len(active), N_FEATURES))
         for row, i in enumerate(active):
             if best[i] < cfg.threshold:
@@ -131,6 +136,7 @@ def search(g2p, stiffness, cfg: LocomotionConfig) -> dict[str, np.ndarray]:
         better = reward > best[active]
         best[active[better]] = reward[better]
         best_features[active[better]] = features[better]
+    bar.close()
     found = np.flatnonzero(np.isfinite(best_features[:, 0]))
     final_reward, final_energy = np.zeros(R), np.zeros(R)
     if found.size:
