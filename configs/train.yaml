@@ -7,7 +7,7 @@ defaults:
 
 hydra:
   run:
-    dir: runs/${task}/${hydra:runtime.choices.algo}/${now:%Y-%m-%d_%H-%M-%S}_k${stiffness}_s${seed}
+    dir: runs/${hydra:runtime.choices.algo}/${now:%Y-%m-%d_%H-%M-%S}_k${stiffness}_s${seed}
   sweep:
     dir: runs/multirun/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra:job.num}_${hydra:job.override_dirname}

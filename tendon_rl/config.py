@@ -43,7 +43,7 @@ class WandbConfig:
 class TrainConfig:
     """One run of an algorithm on one task of the leg."""
 
-    task: str = "babble"  # babble | cyclical | p2p | walk | locomotion
+    task: str | None = None  # babble | cyclical | p2p | walk | locomotion; None: the algorithm's own
     stiffness: float = 0.0  # parallel tendon stiffness K, N/m (>= 0)
     seed: int = 0  # seeds every random stream of the run
     num_envs: int = 1  # simulations stepped together in one batch
@@ -64,7 +64,9 @@ def _at_least(name: str, value, low: int) -> None:
 
 
 def validate(cfg: DictConfig) -> None:
-    """Raise :class:`ConfigError` naming the first field whose value is not allowed."""
+    """Raise :class:`ConfigError` naming the first field whose value is not allowed.
+
+    ``cfg.task`` must be set by then (see :func:`tendon_rl.train.run`)."""
     _choice("task", cfg.task, tuple(TASKS))
     try:
         check_stiffness(cfg.stiffness)

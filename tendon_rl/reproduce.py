@@ -3,6 +3,7 @@
     python -m tendon_rl.reproduce experiment=stiffness_sweep            # Figs. 2, 3
     python -m tendon_rl.reproduce experiment=adaptation                 # Fig. 4
     python -m tendon_rl.reproduce experiment=locomotion_g2p             # Fig. 5
+    python -m tendon_rl.reproduce experiment=locomotion_ppo runs=5      # Fig. 6
     python -m tendon_rl.reproduce experiment=stiffness_sweep runs=5 stiffness=[0,7000] out=DIR
 
 Writes into ``out``: ``results.csv`` (tidy, one value per row), the figures as PNG and
@@ -28,6 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.algos.g2p.core import G2PConfig, check_config
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig
+from tendon_rl.algos.ppo import PPOConfig
 from tendon_rl.config import ConfigError, ModelConfig, validate_model
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.report import write_report
@@ -40,7 +42,7 @@ MANIFEST = "experiment.json"
 class ReproduceConfig:
     """An experiment of the paper, at its published protocol unless overridden."""
 
-    experiment: str = "stiffness_sweep"  # stiffness_sweep | adaptation | locomotion_g2p
+    experiment: str = "stiffness_sweep"  # stiffness_sweep | adaptation | locomotion_g2p | locomotion_ppo
     runs: int | None = None  # Monte Carlo runs; None: the published number (50; 100 for locomotion_g2p)
     stiffness: list[float] | None = None  # stiffness values, N/m; None: the published ones
     out: str | None = None  # output directory; None: results/<experiment>
@@ -48,6 +50,7 @@ class ReproduceConfig:
     progress: bool = True  # progress bars
     g2p: G2PConfig = field(default_factory=G2PConfig)
     locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 
 

@@ -32,8 +32,10 @@ def write_json(path: Path, data) -> None:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     """Check ``cfg``, run its algorithm, write ``metrics.json`` and ``config.yaml``."""
-    validate(cfg)
     algo = algos.registry.of(cfg)
+    if cfg.task is None:
+        cfg.task = algo.task
+    validate(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     metrics = algo.run(cfg, run_dir)

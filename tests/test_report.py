@@ -434,3 +434,163 @@ def test_write_report_locomotion_with_other_experiments(tmp_path):
     bad.loc[bad.metric == "success", "value"] = 0.5
     with pytest.raises(ValueError, match="'success' must be 1.0 or 0.0"):
         rp.locomotion_summary(bad)
+
+
+# ----------------------------------------------------------------------------- PPO locomotion (claim 5)
+
+PPO_KS = [0.0, 2000.0, 7000.0, 20000.0]
+#: plateau and time constant (episodes) of the learning curve per K: mid-range K learns
+#: faster and higher (claim 5 holds); K = 0 and 20000 stay below displacement 9.
+PPO_PLATEAU = {0.0: 8.0, 2000.0: 12.0, 7000.0: 12.5, 20000.0: 7.0}
+PPO_TAU = {0.0: 12.0, 2000.0: 5.0, 7000.0: 5.0, 20000.0: 15.0}
+
+
+def ppo_row(**kw):
+    return row(experiment="locomotion_ppo", task="locomotion", **kw)
+
+
+def ppo_table(n_runs=3, ks=PPO_KS, episodes=30, plateau=None, tau=None, diverged=None, seed=3):
+    """PPO learning curves: displacement = plateau[k] * (1 - exp(-episode / tau[k])) + a
+    run effect shared by every K (paired runs) + noise; displacement_m = 5 x displacement.
+    ``diverged[k] = (n, kept)``: the last n runs at K diverged after ``kept`` episodes
+    (a diverged row at step 0, only the first ``kept`` episodes)."""
+    plateau = {**PPO_PLATEAU, **(plateau or {})}
+    tau = {**PPO_TAU, **(tau or {})}
+    diverged = diverged or {}
+    rng = np.random.default_rng(seed)
+    run_effect = rng.normal(0, 0.3, n_runs)
+    rows = []
+    for k in ks:
+        n_div, kept = diverged.get(k, (0, episodes))
+        for r in range(n_runs):
+            last = episodes
+            if r >= n_runs - n_div:
+                rows.append(ppo_row(stiffness=k, run=r, metric="diverged", value=1.0))
+                last = kept
+            for ep in range(1, last + 1):
+                v = plateau[k] * (1 - np.exp(-ep / tau[k])) + run_effect[r] + 0.2 * rng.normal()
+                rows.append(ppo_row(stiffness=k, run=r, step=ep, metric="displacement", value=v))
+                rows.append(ppo_row(stiffness=k, run=r, step=ep, metric="displacement_m", value=5 * v))
+    return pd.DataFrame(rows)
+
+
+def ppo_hand_made():
+    """K = 7000, 20 episodes: run 0 displacement = episode (reaches 9 at episode 9), run 1 =
+    0.4 x episode (never reaches 9), run 2 = 3 x episode for episodes 1..4, then diverged
+    (reaches 9 at episode 3; incomplete)."""
+    rows = []
+    for r, scale, n_ep in ((0, 1.0, 20), (1, 0.4, 20), (2, 3.0, 4)):
+        for ep in range(1, n_ep + 1):
+            rows.append(ppo_row(stiffness=7000.0, run=r, step=ep, metric="displacement", value=scale * ep))
+            rows.append(ppo_row(stiffness=7000.0, run=r, step=ep, metric="displacement_m", value=5 * scale * ep))
+    rows.append(ppo_row(stiffness=7000.0, run=2, metric="diverged", value=1.0))
+    return pd.DataFrame(rows)
+
+
+def test_ppo_summary_hand_made_case():
+    s = rp.ppo_summary(ppo_hand_made(), n_boot=200)
+    assert list(s.columns) == rp.PPO_COLUMNS and not s.isna().any().any()
+    s = s.set_index("quantity")
+    assert s.loc["diverged_rate", "n"] == 3 and s.loc["diverged_rate", "mean"] == pytest.approx(1 / 3)
+    rr = s.loc["threshold_reached_rate"]
+    assert rr.n == 3 and rr["mean"] == pytest.approx(2 / 3) and rr.ci_method == "wilson"
+    assert (rr.ci_lo, rr.ci_hi) == pytest.approx(rp.wilson_ci(2, 3))
+    fe = s.loc["first_episode_threshold"]  # runs 0 (episode 9) and 2 (episode 3); run 1 censored
+    assert fe.n == 2 and fe["mean"] == 6 and fe["median"] == 6 and fe["std"] == pytest.approx(np.sqrt(18))
+    # complete runs 0 and 1 only; the last 10% of 20 episodes = the last 2
+    expect = {"last_displacement": (20, 8), "last_displacement_m": (100, 40), "last10_displacement": (19.5, 7.8),
+              "last10_displacement_m": (97.5, 39), "auc_displacement": (10.5, 4.2)}
+    for q, (a, b) in expect.items():
+        assert s.loc[q, "n"] == 2 and s.loc[q, "mean"] == pytest.approx((a + b) / 2), q
+        assert s.loc[q, "std"] == pytest.approx(abs(a - b) / np.sqrt(2)), q
+        assert (s.loc[q, "ci_lo"], s.loc[q, "ci_hi"]) == pytest.approx((min(a, b), max(a, b))), q
+    assert rp.ppo_summary(sweep_table(n_runs=2), n_boot=50).empty
+
+
+def test_claim5_holds_on_a_table_built_to_agree_with_the_paper():
+    c = claims_by_id(ppo_table())["5"]
+    assert c.figure == "Fig. 6" and c.verdict == rp.HOLDS
+    assert [k.verdict for k in c.checks] == [rp.HOLDS, rp.HOLDS, rp.HOLDS]
+    assert [k.decisive for k in c.checks] == [True, True, False]
+    ev = " ".join(c.checks[0].evidence)
+    assert "mid-range K: 2000, 7000 N/m; lowest K 0, highest K 20000; 3 runs" in ev
+    assert "last 10% = the last 3" in ev and "(reported, not required)" in ev
+    assert "runs reaching 9: mid-range 6/6 = 1, lowest 0/3 = 0, highest 0/3 = 0" in c.checks[2].evidence[0]
+
+
+def test_claim5_fails_when_reward_is_highest_at_k0():
+    c = claims_by_id(ppo_table(plateau={0.0: 14.0}, tau={0.0: 3.0}))["5"]
+    assert c.verdict == rp.FAILS
+    assert [k.verdict for k in c.checks] == [rp.FAILS, rp.FAILS, rp.FAILS]
+    assert "K = 0 (lowest)" in c.checks[0].evidence[3] and c.checks[0].evidence[3].endswith("not higher")
+    # mid-range better than K = 0 but not than the highest K: still fails
+    c = claims_by_id(ppo_table(plateau={20000.0: 13.0}, tau={20000.0: 4.0}))["5"]
+    assert c.verdict == rp.FAILS and c.checks[0].verdict == rp.FAILS
+
+
+def test_claim5_not_testable_when_data_lacks():
+    for kw, why in ((dict(ks=[0.0, 20000.0]), "at least 3 stiffness values"),
+                    (dict(ks=[0.0, 2000.0, 7000.0]), "highest K in the table (7000) is not above"),
+                    (dict(ks=[2000.0, 7000.0, 20000.0]), "lowest K in the table (2000) is not below"),
+                    (dict(n_runs=1), "needs at least 2 runs complete at every K compared, the table has 1"),
+                    (dict(diverged={20000.0: (2, 10)}), "the table has 1 (complete runs per K: 0: 3, 2000: 3, "
+                                                        "7000: 3, 20000: 1)")):
+        c = claims_by_id(ppo_table(**kw))["5"]
+        assert c.verdict == rp.NOT_TESTABLE, kw
+        assert all(k.verdict == rp.NOT_TESTABLE and why in k.reason for k in c.checks), (kw, c.checks[0].reason)
+    c = claims_by_id(ppo_table(ks=[0.0, 1000.0, 20000.0], plateau={1000.0: 9.0}, tau={1000.0: 9.0}))["5"]
+    assert c.verdict == rp.NOT_TESTABLE and "no K value in the mid-range" in c.checks[0].reason
+    only_div = ppo_table(diverged={k: (3, 0) for k in PPO_KS})  # every run diverged at once: no episode
+    c = claims_by_id(only_div)["5"]
+    assert c.verdict == rp.NOT_TESTABLE and "no displacement rows" in c.checks[0].reason
+
+
+def test_write_report_ppo_section_figure_and_censored_k(tmp_path):
+    df = ppo_table(diverged={20000.0: (1, 12)})  # one run at K = 20000 diverged after 12 episodes
+    paths = rp.write_report(df, tmp_path, n_boot=200)
+    assert {p.name for p in paths} == {"report.md", "summary.csv", "comparisons.csv", "ppo.csv", "fig6_ppo.png"}
+    data = (tmp_path / "fig6_ppo.png").read_bytes()
+    assert data[:8] == PNG and len(data) > 5000
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+    text = (tmp_path / "report.md").read_text()
+    assert "nan" not in text.lower() and "inf" not in text.lower().replace("info", "")
+    assert "nan" not in (tmp_path / "ppo.csv").read_text().lower()
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 20000 |"))
+    cells = [x.strip() for x in line.strip("|").split("|")]
+    assert cells[:4] == ["20000", "3", "2", "1"]  # runs, complete, diverged
+    assert cells[-2].startswith("0/3 [0, ") and cells[-1] == "no run reached 9"
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 2000 |"))
+    assert "| 3/3 [" in line and "| median " in line
+    assert "No run reached displacement 9 at K = 0, 20000 N/m within 30 episodes" in text
+    assert "no run reached 9 at K = 0, 20000 N/m" in text  # caption
+    assert "](fig6_ppo.png)" in text and "[ppo.csv](ppo.csv)" in text
+    assert "### Claim 5 (Fig. 6): **HOLDS**" in text  # 2 runs complete at every K
+    assert "diverged runs: K = 20000: 1; incomplete runs left out: K = 20000: 1" in text
+    assert "| displacement |" not in text  # no generic per-episode table
+    ppo = pd.read_csv(tmp_path / "ppo.csv", keep_default_na=False)
+    assert list(ppo.columns) == rp.PPO_COLUMNS
+    assert not ((ppo.stiffness == 20000) & (ppo.quantity == "first_episode_threshold")).any()
+    assert ppo.loc[(ppo.stiffness == 20000) & (ppo.quantity == "last_displacement"), "n"].item() == 2
+
+
+def test_write_report_ppo_hand_made_table_and_other_experiments(tmp_path):
+    df = pd.concat([locomotion_table(n_runs=3), ppo_hand_made(),
+                    ppo_table(n_runs=2, ks=[20000.0], episodes=20, diverged={20000.0: (2, 0)})],
+                   ignore_index=True)
+    names = {p.name for p in rp.write_report(df, tmp_path, n_boot=200)}
+    assert {"fig5_locomotion.png", "fig6_ppo.png", "locomotion.csv", "ppo.csv"} <= names
+    text = (tmp_path / "report.md").read_text()
+    assert "nan" not in text.lower() and "inf" not in text.lower().replace("info", "")
+    assert text.index("### locomotion_g2p") < text.index("### locomotion_ppo")
+    lo, hi = rp.wilson_ci(2, 3)
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 7000 |") and "median" in ln)
+    assert line == ("| 7000 | 3 | 2 | 1 | 14 ± 8.49 [8, 20] | 70 ± 42.4 [40, 100] | 13.65 ± 8.27 [7.8, 19.5] "
+                    f"| 7.35 ± 4.45 [4.2, 10.5] | 2/3 [{lo:.3g}, {hi:.3g}] | median 6; 6 ± 4.24 [3, 9] |")
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 20000 |") and "no complete run" in ln)
+    assert line.startswith("| 20000 | 2 | 0 | 2 | no complete run |")
+    assert "### Claim 4 (Fig. 5)" in text and "### Claim 5 (Fig. 6): **NOT TESTABLE**" in text
+    assert (tmp_path / "fig6_ppo.png").read_bytes()[:8] == PNG
+    bad = ppo_hand_made()
+    extra = bad.iloc[[0]].assign(task="other")  # same (K, run, metric, episode), another task
+    with pytest.raises(ValueError, match="more than one value per \\(stiffness, run, metric, episode\\)"):
+        rp.ppo_summary(pd.concat([bad, extra], ignore_index=True))

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
@@ -94,3 +95,27 @@ def test_cli_error_is_one_line(tmp_path):
                        capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
     assert p.returncode == 2
     assert p.stderr.strip() == "tendon_rl.reproduce: error: runs must be an integer >= 1; got 0"
+
+
+def test_locomotion_ppo_writes_displacement_per_episode(tmp_path):
+    out = tmp_path / "ppo"
+    reproduce(config("experiment=locomotion_ppo", "runs=2", "stiffness=[0,5000,20000]", "ppo.total_steps=2048",
+                     f"out={out}", "progress=false"))
+    df = read_results(out / "results.csv")
+    assert set(df.metric) == {"displacement", "displacement_m"} and sorted(set(df.step)) == [1, 2]
+    assert len(df) == 3 * 2 * 2 * 2
+    d = df.pivot_table(index=["stiffness", "run", "step"], columns="metric", values="value")
+    np.testing.assert_allclose(d["displacement_m"], 5 * d["displacement"])  # 0.05 s x return vs 0.01 x return
+    assert (out / "fig6_ppo.png").stat().st_size > 0 and "Claim 5" in (out / "report.md").read_text()
+
+
+def test_locomotion_g2p_writes_a_row_per_run_and_metric(tmp_path):
+    out = tmp_path / "walk"
+    reproduce(config("experiment=locomotion_g2p", "runs=2", "stiffness=[0,4000]", "g2p.babbling_samples=2000",
+                     "g2p.epochs=3", "locomotion.max_exploration=3", "locomotion.exploitation=2", f"out={out}",
+                     "progress=false"))
+    df = read_results(out / "results.csv")
+    assert set(df.metric) <= {"success", "reward", "energy", "exploration_attempts"}
+    per_run = df[df.metric == "exploration_attempts"]
+    assert len(per_run) == 4 and per_run.value.between(1, 3).all()
+    assert (out / "fig5_locomotion.png").exists() and "Claim 4" in (out / "report.md").read_text()

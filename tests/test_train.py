@@ -158,3 +158,16 @@ def test_wandb_offline_writes_a_local_run_and_needs_no_network(tmp_path, monkeyp
     run(cfg, tmp_path)
     runs = list((tmp_path / "wandb").glob("offline-run-*"))
     assert len(runs) == 1 and list(runs[0].glob("*.wandb"))
+
+
+def test_ppo_is_one_command_on_its_own_task(tmp_path):
+    from tendon_rl.recording import read_scalars
+
+    cfg = config("algo=ppo", "stiffness=5000", "algo.total_steps=1024")
+    assert cfg.task is None  # the algorithm's own task: locomotion
+    metrics = run(cfg, tmp_path)
+    assert metrics["task"] == "locomotion" and metrics["episodes"] == 1
+    assert metrics["displacement_m"][0] == pytest.approx(5 * metrics["displacement"][0])  # 0.01 return vs 0.05 return
+    assert (tmp_path / "checkpoint.pt").exists()
+    t, x = read_scalars(tmp_path / "eval_episode.rrd", "scalars/chassis_x")
+    assert len(t) == 1000 and x.ravel()[-1] - x.ravel()[0] == pytest.approx(metrics["eval_displacement_m"], abs=1e-6)

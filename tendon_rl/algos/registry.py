@@ -25,16 +25,18 @@ class Algo:
     name: str
     config: type
     run: Run
+    task: str = "babble"  # the task a run gets when the command line names none
 
 
 _ALGOS: dict[str, Algo] = {}
 
 
-def register(name: str, config: type, run: Run) -> None:
-    """Make ``algo=name`` run ``run`` with options ``config`` (a dataclass)."""
+def register(name: str, config: type, run: Run, task: str = "babble") -> None:
+    """Make ``algo=name`` run ``run`` with options ``config`` (a dataclass), on ``task``
+    unless the command line names another."""
     if not is_dataclass(config):
         raise TypeError(f"algo {name!r}: config must be a dataclass; got {config!r}")
-    _ALGOS[name] = Algo(name, config, run)
+    _ALGOS[name] = Algo(name, config, run, task)
     ConfigStore.instance().store(group="algo", name=name, node=config)
 
 

@@ -31,5 +31,7 @@ EXPERIMENTS = {
                    stiffness_count=2),
         Experiment("locomotion_g2p", "tendon_rl.experiments.locomotion_g2p", 100, PUBLISHED_STIFFNESS,
                    "paper Fig. 5"),
+        Experiment("locomotion_ppo", "tendon_rl.experiments.locomotion_ppo", 50, PUBLISHED_STIFFNESS,
+                   "paper Fig. 6"),
     )
 }

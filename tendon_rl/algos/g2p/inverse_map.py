@@ -9,52 +9,23 @@ trained exactly as it would be alone (tested), and E = 1 is a single map.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 from tensordict import NestedKey, TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
-from torch import nn
 from torchrl.objectives import LossModule
 
 from tendon_rl import seeding
-
-
-class EnsembleMLP(nn.Module):
-    """E MLPs 6 -> 15 (ReLU) -> 3 (sigmoid); ``[E, B, 6] -> [E, B, 3]``.
-
-    Glorot-uniform weights (each member from its own generator), zero biases; no input
-    or output normalisation.
-    """
-
-    def __init__(self, generators: list[torch.Generator], sizes: tuple[int, ...] = (6, 15, 3)):
-        super().__init__()
-        self.sizes = sizes
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
-            bound = math.sqrt(6.0 / (fan_in + fan_out))
-            w = torch.stack([(torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * bound for g in generators])
-            self.weights.append(nn.Parameter(w))
-            self.biases.append(nn.Parameter(torch.zeros(len(generators), 1, fan_out)))
-
-    @property
-    def members(self) -> int:
-        return self.weights[0].shape[0]
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.einsum("ebi,eio->ebo", x, w) + b  # faster than baddbmm for tiny layers
-            x = torch.sigmoid(x) if i == last else torch.relu(x)
-        return x
+from tendon_rl.algos.ensemble import EnsembleMLP
 
 
 def make_inverse_map(generators: list[torch.Generator], hidden: int = 15) -> TensorDictModule:
-    """The inverse map(s) as a TensorDictModule: ``kinematics`` -> ``activation_pred``, batch ``[E, B]``."""
-    return TensorDictModule(EnsembleMLP(generators, (6, hidden, 3)),
+    """The inverse map(s), 6 -> hidden (ReLU) -> 3 (sigmoid), Glorot-uniform weights and zero
+    biases, no normalisation, as a TensorDictModule: ``kinematics`` -> ``activation_pred``,
+    batch ``[E, B]``."""
+    return TensorDictModule(EnsembleMLP(generators, (6, hidden, 3), activation="relu", output="sigmoid"),
                             in_keys=["kinematics"], out_keys=["activation_pred"])
 
 

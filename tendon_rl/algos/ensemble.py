@@ -1,0 +1,62 @@
+"""Ensembles of small independent networks in stacked parameters.
+
+E networks of one shape run as batched matrix products: member e reads ``x[e]`` and
+writes ``y[e]``. With a loss summed over members and an elementwise optimiser (Adam),
+no gradient or statistic mixes members, so each trains as it would alone; one member
+is a single network.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": torch.sigmoid, None: lambda x: x}
+
+
+class EnsembleMLP(nn.Module):
+    """E MLPs of layer sizes ``sizes``; ``[E, *B, sizes[0]] -> [E, *B, sizes[-1]]``.
+
+    Each member's weights come from its own generator: ``init="glorot"`` (uniform, zero
+    biases) or ``"orthogonal"`` (gain sqrt(2) for hidden layers, ``output_gain`` for the
+    last, zero biases; the OpenAI-baselines initialisation).
+    """
+
+    def __init__(self, generators: list[torch.Generator], sizes: tuple[int, ...], activation: str = "relu",
+                 output: str | None = None, init: str = "glorot", output_gain: float = 1.0):
+        super().__init__()
+        if activation not in ACTIVATIONS or output not in ACTIVATIONS:
+            raise ValueError(f"activation and output must be one of {', '.join(map(str, ACTIVATIONS))}")
+        self.sizes, self.activation, self.output = tuple(sizes), activation, output
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        last = len(sizes) - 2
+        for i, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+            ws = []
+            for g in generators:
+                if init == "glorot":
+                    bound = math.sqrt(6.0 / (fan_in + fan_out))
+                    ws.append((torch.rand(fan_in, fan_out, generator=g) * 2 - 1) * bound)
+                elif init == "orthogonal":
+                    w = torch.empty(fan_out, fan_in)
+                    nn.init.orthogonal_(w, gain=output_gain if i == last else math.sqrt(2), generator=g)
+                    ws.append(w.T.contiguous())
+                else:
+                    raise ValueError(f"init must be glorot or orthogonal; got {init!r}")
+            self.weights.append(nn.Parameter(torch.stack(ws)))
+            self.biases.append(nn.Parameter(torch.zeros(len(generators), 1, fan_out)))
+
+    @property
+    def members(self) -> int:
+        return self.weights[0].shape[0]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        shape = x.shape
+        x = x.reshape(shape[0], -1, shape[-1])
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.einsum("ebi,eio->ebo", x, w) + b  # faster than baddbmm for tiny layers
+            x = ACTIVATIONS[self.output if i == last else self.activation](x)
+        return x.reshape(*shape[:-1], x.shape[-1])

@@ -1,0 +1,26 @@
+"""Experiment 4 (paper Fig. 6): PPO locomotion across stiffness.
+
+Per K and run (paired across K by seed): the published PPO agent trained on the
+``gantry`` body for 500 episodes. All K x runs train at once in one process: one
+batched simulation, ensembles of per-run networks (:class:`~tendon_rl.algos.ppo.PPO`).
+"""
+
+from __future__ import annotations
+
+from tendon_rl.algos.ppo import PPO
+from tendon_rl.experiments.common import run_seed
+
+NAME = "locomotion_ppo"
+
+
+def run(cfg) -> list[dict]:
+    members = [(float(k), i) for k in cfg.stiffness for i in range(cfg.runs)]
+    ppo = PPO(cfg.ppo, [k for k, _ in members], [run_seed(cfg.seed, i) for _, i in members], **cfg.model)
+    returns = ppo.train(progress=cfg.progress)
+    rows = []
+    for (k, i), episodes in zip(members, returns):
+        base = dict(experiment=NAME, condition="", stiffness=k, run=i, task="locomotion", joint="")
+        for e, ret in enumerate(episodes, start=1):
+            rows.append(dict(base, step=e, metric="displacement", value=0.01 * ret))
+            rows.append(dict(base, step=e, metric="displacement_m", value=ret * ppo.control_dt))
+    return rows

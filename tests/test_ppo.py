@@ -1,0 +1,67 @@
+"""PPO from TorchRL parts, many runs at once: the pieces and the independence of runs."""
+
+import numpy as np
+import pytest
+import torch
+
+from tendon_rl.algos.ppo import PPO, PPOConfig, RunNormal, per_run_clip_
+
+SHORT = PPOConfig(total_steps=1024, rollout=256)
+
+
+def test_observation_is_the_published_qpos_and_qvel():
+    ppo = PPO(SHORT, [5000.0], [0])
+    td = ppo.env.reset()
+    obs = td["observation"][0].numpy()
+    sim = ppo.env.base_env.sim
+    np.testing.assert_allclose(obs, np.concatenate([sim.bind("qpos")[0], sim.bind("qvel")[0]]), atol=1e-6)
+    assert obs.shape == (8,)
+
+
+def test_actor_and_critic_are_the_published_networks():
+    ppo = PPO(SHORT, [0.0, 1.0], [0, 1])
+    mlp = ppo.actor.module[0].module[0].module
+    assert mlp.sizes == (8, 64, 64, 3) and mlp.activation == "tanh" and mlp.members == 2
+    assert ppo.critic.module.sizes == (8, 64, 64, 1)
+    log_std = ppo.actor.module[0].module[1].module.log_std
+    assert log_std.shape == (2, 3) and (log_std == 0).all()
+    assert ppo.optimizer.param_groups[0]["eps"] == 1e-5 and ppo.optimizer.param_groups[0]["lr"] == 1e-3
+
+
+def test_lr_and_clip_anneal_linearly_to_zero():
+    ppo = PPO(SHORT, [0.0], [0])
+    ppo._anneal(0)
+    assert ppo.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    assert float(ppo.loss.clip_epsilon) == pytest.approx(0.2)
+    ppo._anneal(ppo.updates // 2)
+    assert ppo.optimizer.param_groups[0]["lr"] == pytest.approx(0.5e-3)
+    assert float(ppo.loss.clip_epsilon) == pytest.approx(0.1)
+
+
+def test_sampling_noise_is_per_run():
+    loc, scale = torch.zeros(3, 2), torch.ones(3, 2)
+    a = RunNormal(loc, scale, [torch.Generator().manual_seed(s) for s in (5, 6, 7)]).sample()
+    b = RunNormal(loc[1:2], scale[1:2], [torch.Generator().manual_seed(6)]).sample()
+    torch.testing.assert_close(a[1], b[0], rtol=0, atol=0)
+
+
+def test_gradient_norms_are_clipped_per_run():
+    p = torch.nn.Parameter(torch.zeros(2, 3))
+    p.grad = torch.tensor([[3.0, 4.0, 0.0], [0.1, 0.0, 0.0]])
+    norms = per_run_clip_([p], 0.5)
+    torch.testing.assert_close(norms, torch.tensor([5.0, 0.1]))
+    torch.testing.assert_close(p.grad[0].norm(), torch.tensor(0.5), atol=1e-5, rtol=0)
+    torch.testing.assert_close(p.grad[1], torch.tensor([0.1, 0.0, 0.0]))  # under the limit: untouched
+
+
+def test_a_run_learns_in_a_batch_as_it_would_alone():
+    """Same data, noise and shuffling; the only difference is float rounding of batched
+    reductions in the backward pass (about 1e-8 per update)."""
+    batch = PPO(SHORT, [0.0, 5000.0, 20000.0], [0, 1, 2])
+    returns = batch.train(progress=False)
+    alone = PPO(SHORT, [5000.0], [1])
+    returns_alone = alone.train(progress=False)
+    np.testing.assert_allclose(returns[1], returns_alone[0], rtol=1e-4)
+    for p, q in zip(batch.params, alone.params):
+        torch.testing.assert_close(p[1], q[0], rtol=1e-3, atol=1e-3)
+    assert not np.allclose(returns[0], returns[2])  # the runs really differ
