@@ -60,7 +60,7 @@ def test_composition_errors(override, message):
 ])
 def test_validation_names_the_field(override, message):
     with pytest.raises(ConfigError) as e:
-        validate(config(override))
+        validate(config("task=babble", override))
     assert message in str(e.value)
 
 

@@ -188,6 +188,17 @@ class PPO:
     def train(self, progress: bool = True, log=None) -> list[list[float]]:
         """Train every run for ``total_steps``; episode returns per run."""
         c, R = self.cfg, self.runs
+        # Tiny tensors and MuJoCo's own threads: torch's intra-op threads would only
+        # spin against the simulation (measured: tanh of 45 x 64 values took 7 ms).
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            return self._train(progress, log)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _train(self, progress, log):
+        c, R = self.cfg, self.runs
         collector = Collector(self.env, self.actor, frames_per_batch=R * c.rollout,
                               total_frames=R * c.rollout * self.updates, auto_register_policy_transforms=False)
         batches = iter(collector)

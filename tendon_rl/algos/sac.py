@@ -1,0 +1,210 @@
+"""``algo=sac``: Soft Actor-Critic, composed from TorchRL parts.
+
+The batched env of the task (``num_envs`` simulations), its named observations
+concatenated into ``observation`` (``CatTensors``), a TanhNormal actor on [0, 1]
+activations, twin Q critics, ``SACLoss`` with ``SoftUpdate`` target critics, a
+``ReplayBuffer`` on a ``LazyTensorStorage`` and a ``Collector`` that acts at random for
+the first ``init_random_frames`` frames. One module and one ``register`` call: the
+pattern for adding an algorithm.
+
+    python -m tendon_rl.train algo=sac task=locomotion algo.total_frames=50000
+
+SAC is here to show that composition, not to reproduce a figure; the defaults are modest.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+from tensordict.nn import NormalParamExtractor, TensorDictModule
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs import CatTensors, Compose, RewardSum, TransformedEnv
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import SACLoss, SoftUpdate
+from tqdm import tqdm
+
+from tendon_rl import seeding
+from tendon_rl.algos.registry import register
+from tendon_rl.config import ConfigError
+from tendon_rl.envs import make_env
+
+# Observation entries the policy sees: the chassis and joints where the body has a
+# chassis (locomotion, walk), else the joints, tendons and muscle activations.
+CHASSIS_KEYS = ("chassis_pos", "chassis_vel", "joint_pos", "joint_vel")
+AIR_KEYS = ("joint_pos", "joint_vel", "tendon_length", "activation")
+LAST_EPISODES = 10  # episode_return_mean is over at most this many last finished episodes
+
+
+@dataclass
+class SACConfig:
+    """Soft Actor-Critic (twin Q critics, learned temperature) on any task."""
+
+    hidden: list[int] = field(default_factory=lambda: [256, 256])  # hidden layer widths of the actor and of each critic
+    lr: float = 3e-4  # Adam learning rate of the actor, the critics and the temperature
+    batch_size: int = 256  # transitions sampled from the buffer per gradient step
+    buffer_size: int = 100_000  # replay buffer capacity, transitions (oldest overwritten)
+    gamma: float = 0.99  # discount factor per control step, in [0, 1]
+    tau: float = 0.005  # Polyak factor of the target critics' soft update, in (0, 1]
+    alpha_init: float = 1.0  # initial entropy temperature (then learned)
+    total_frames: int = 20_000  # transitions collected over the run, all simulations together
+    frames_per_batch: int = 1000  # transitions per collector batch (a multiple of num_envs)
+    utd_ratio: float = 0.25  # gradient steps per collected transition (update-to-data ratio)
+    init_random_frames: int = 5000  # first transitions taken with uniform random actions; training starts after them
+
+
+def _positive_int(name: str, value, low: int = 1) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(f"algo.{name} must be an integer >= {low}; got {value!r}")
+
+
+def _number(name: str, value, low: float, high: float, low_open: bool, what: str) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        raise ConfigError(f"algo.{name} must be {what}; got {value!r}")
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Raise :class:`ConfigError` naming the first ``algo.*`` value that is not allowed."""
+    a = cfg.algo
+    if len(a.hidden) < 1:
+        raise ConfigError(f"algo.hidden must be a non-empty list of integers >= 1; got {list(a.hidden)!r}")
+    for width in a.hidden:
+        if isinstance(width, bool) or not isinstance(width, int) or width < 1:
+            raise ConfigError(f"algo.hidden must be a non-empty list of integers >= 1; got {list(a.hidden)!r}")
+    _number("lr", a.lr, 0.0, math.inf, True, "a finite number > 0")
+    _positive_int("batch_size", a.batch_size)
+    _positive_int("buffer_size", a.buffer_size, a.batch_size)
+    _number("gamma", a.gamma, 0.0, 1.0, False, "a number in [0, 1]")
+    _number("tau", a.tau, 0.0, 1.0, True, "a number in (0, 1]")
+    _number("alpha_init", a.alpha_init, 0.0, math.inf, True, "a finite number > 0")
+    _positive_int("frames_per_batch", a.frames_per_batch, cfg.num_envs)
+    if a.frames_per_batch % cfg.num_envs:
+        raise ConfigError(f"algo.frames_per_batch must be a multiple of num_envs={cfg.num_envs}; "
+                          f"got {a.frames_per_batch!r}")
+    _positive_int("total_frames", a.total_frames, a.frames_per_batch)
+    _number("utd_ratio", a.utd_ratio, 0.0, math.inf, True, "a finite number > 0")
+    _positive_int("init_random_frames", a.init_random_frames, 0)
+
+
+def observation_keys(env) -> list[str]:
+    """The observation entries the policy sees on ``env`` (see :data:`CHASSIS_KEYS`)."""
+    present = set(env.observation_spec.keys())
+    keys = CHASSIS_KEYS if "chassis_pos" in present else AIR_KEYS
+    return [k for k in keys if k in present]
+
+
+def make_modules(env, hidden) -> tuple[ProbabilisticActor, ValueOperator]:
+    """The TanhNormal actor on the action bounds and one Q critic on (observation, action)."""
+    spec = env.action_spec_unbatched  # [3]; the batched spec [N, 3] would give SACLoss a target entropy of -3N
+    n_obs = env.observation_spec_unbatched["observation"].shape[-1]
+    n_act = spec.shape[-1]
+    net = nn.Sequential(MLP(in_features=n_obs, out_features=2 * n_act, num_cells=list(hidden),
+                            activation_class=nn.ReLU),
+                        NormalParamExtractor())
+    actor = ProbabilisticActor(
+        TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"]),
+        in_keys=["loc", "scale"], spec=spec, distribution_class=TanhNormal,
+        distribution_kwargs={"low": spec.space.low, "high": spec.space.high},
+        return_log_prob=False)
+    qvalue = ValueOperator(MLP(in_features=n_obs + n_act, out_features=1, num_cells=list(hidden),
+                               activation_class=nn.ReLU),
+                           in_keys=["observation", "action"])
+    return actor, qvalue
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def run(cfg: DictConfig, run_dir: Path) -> dict:
+    check_config(cfg)
+    # Small networks next to MuJoCo's own threads: torch's intra-op threads only spin
+    # against the simulation and other work (measured on 2 cores under load: a
+    # 256x256 update took 12 ms on one thread and 550 ms on two).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(cfg)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(cfg: DictConfig) -> dict:
+    a = cfg.algo
+    rng = seeding.generators(cfg.seed, 1, seeding.POLICY)[0]
+    # Network init, action sampling, random frames and buffer sampling use torch's global generator.
+    torch.manual_seed(int(rng.integers(2**62)))
+
+    base = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.num_envs, seed=cfg.seed, **cfg.model)
+    keys = observation_keys(base)
+    env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
+    actor, qvalue = make_modules(env, a.hidden)
+    with torch.no_grad():  # initialise any lazy shapes and check the wiring once
+        td = env.fake_tensordict()
+        actor(td)
+        qvalue(td)
+
+    loss = SACLoss(actor, qvalue, num_qvalue_nets=2, alpha_init=a.alpha_init,
+                   action_spec=env.action_spec_unbatched)
+    loss.make_value_estimator(gamma=a.gamma)  # SACLoss(gamma=...) is an error in TorchRL 0.15
+    target_update = SoftUpdate(loss, tau=a.tau)
+    optimisers = [
+        torch.optim.Adam(loss.actor_network_params.flatten_keys().values(), lr=a.lr),
+        torch.optim.Adam(loss.qvalue_network_params.flatten_keys().values(), lr=a.lr),
+        torch.optim.Adam([loss.log_alpha], lr=a.lr),
+    ]
+    buffer = ReplayBuffer(storage=LazyTensorStorage(a.buffer_size), batch_size=a.batch_size)
+    collector = Collector(env, actor, frames_per_batch=a.frames_per_batch, total_frames=a.total_frames,
+                          init_random_frames=a.init_random_frames, auto_register_policy_transforms=False)
+    updates_per_batch = max(1, round(a.frames_per_batch * a.utd_ratio))
+
+    returns, diverged, frames, updates, last = [], 0, 0, 0, None
+    start = time.perf_counter()
+    with tqdm(total=a.total_frames, unit="frame", desc=f"sac on {cfg.task}", leave=False) as bar:
+        for batch in collector:
+            done = batch["next", "done"]
+            returns += batch["next", "episode_reward"][done].tolist()
+            diverged += int(batch["next", "diverged"][done].sum())
+            buffer.extend(batch.reshape(-1))
+            frames += batch.numel()
+            bar.update(batch.numel())
+            if frames < a.init_random_frames or len(buffer) < a.batch_size:
+                continue
+            for _ in range(updates_per_batch):
+                out = loss(buffer.sample())
+                # The actor loss sees detached critic parameters: one backward serves all three.
+                (out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]).backward()
+                for opt in optimisers:
+                    opt.step()
+                    opt.zero_grad(set_to_none=True)
+                target_update.step()
+                updates += 1
+            last = out.detach()
+            bar.set_postfix(q=f"{last['loss_qvalue'].item():.3g}", alpha=f"{last['alpha'].item():.3g}")
+    collector.shutdown()
+    elapsed = time.perf_counter() - start
+    tail = returns[-LAST_EPISODES:]
+    losses = {k: None if last is None else _finite(last[k])
+              for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")}
+    return {
+        "episodes": len(returns),
+        "episode_return_mean": float(np.mean(tail)) if tail else None,
+        "diverged_episodes": diverged,
+        "frames": frames,
+        "frames_per_second": frames / elapsed,
+        "gradient_steps": updates,
+        **losses,
+    }
+
+
+register("sac", SACConfig, run, task="locomotion")

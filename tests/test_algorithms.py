@@ -1,0 +1,157 @@
+"""Algorithms as modules: ``algo=sac`` composed from TorchRL parts, and an algorithm from
+another package, installed with pip, that registers itself through the
+``tendon_rl.algos`` entry point without any edit to tendon_rl."""
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+from tendon_rl import algos
+from tendon_rl.config import ConfigError
+from tendon_rl.train import CONFIG_DIR, run
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY_SAC = ("algo=sac", "task=locomotion", "algo.total_frames=600", "algo.frames_per_batch=200",
+            "algo.init_random_frames=200", "algo.batch_size=32", "algo.hidden=[64,64]")
+
+
+def config(*overrides):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("train", overrides=list(overrides))
+
+
+def cli(run_dir, *args):
+    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
+    return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={run_dir}", *args],
+                          check=False, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+def numbers(record: dict) -> dict:
+    return {k: v for k, v in record.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def test_sac_runs_and_writes_finite_metrics(tmp_path):
+    cfg = config(*TINY_SAC)
+    assert algos.registry.of(cfg).name == "sac"
+    record = run(cfg, tmp_path)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert saved == record and saved["algo"] == "sac"
+    assert saved["frames"] == 600 and saved["gradient_steps"] > 0
+    assert saved["episodes"] == 0 and saved["episode_return_mean"] is None  # 600 < one 1000-step episode
+    for key in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy", "frames_per_second"):
+        assert isinstance(saved[key], float), key
+    assert all(math.isfinite(v) for v in numbers(saved).values())
+
+
+def test_sac_counts_finished_episodes(tmp_path):
+    # Two simulations, one 1000-step locomotion episode each.
+    cfg = config("algo=sac", "task=locomotion", "num_envs=2", "algo.total_frames=2000",
+                 "algo.frames_per_batch=500", "algo.init_random_frames=1000", "algo.batch_size=32",
+                 "algo.hidden=[32]", "algo.utd_ratio=0.02")
+    record = run(cfg, tmp_path)
+    assert record["episodes"] == 2 and math.isfinite(record["episode_return_mean"])
+    assert record["gradient_steps"] == 3 * 10  # after batches 2, 3, 4 (from 1000 frames on)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("algo.lr=-1", "algo.lr must be a finite number > 0; got -1.0"),
+    ("algo.tau=0", "algo.tau must be a number in (0, 1]"),
+    ("algo.gamma=1.5", "algo.gamma must be a number in [0, 1]"),
+    ("algo.hidden=[]", "algo.hidden must be a non-empty list"),
+    ("algo.buffer_size=8", "algo.buffer_size must be an integer >= 32"),
+    ("algo.frames_per_batch=201", "algo.frames_per_batch must be a multiple of num_envs=2"),
+    ("algo.total_frames=100", "algo.total_frames must be an integer >= 200"),
+    ("algo.utd_ratio=0", "algo.utd_ratio must be a finite number > 0"),
+])
+def test_sac_rejects_bad_values(tmp_path, override, message):
+    cfg = config(*TINY_SAC, "num_envs=2", override)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        run(cfg, tmp_path)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+PLUGIN = '''
+"""An algorithm from outside tendon_rl: a few steps of the env, and a greeting."""
+from dataclasses import dataclass
+
+import tendon_rl.algos
+from tendon_rl.envs import make_env
+
+
+@dataclass
+class MyConfig:
+    greeting: str = "hello"  # said back in the metrics
+    steps: int = 5  # control steps to take
+
+
+def run(cfg, run_dir):
+    env = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.num_envs, seed=cfg.seed, **cfg.model)
+    td = env.rollout(cfg.algo.steps)
+    return {"hello": cfg.algo.greeting, "steps": cfg.algo.steps,
+            "mean_chassis_x": float(td["next", "chassis_pos"][..., 0].mean())}
+
+
+tendon_rl.algos.register("mine", MyConfig, run)
+'''
+
+PYPROJECT = '''
+[build-system]
+requires = ["setuptools>=68"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "my-algo-pkg"
+version = "0.1.0"
+dependencies = []
+
+[project.entry-points."tendon_rl.algos"]
+mine = "my_algo_pkg"
+
+[tool.setuptools]
+packages = ["my_algo_pkg"]
+'''
+
+
+def pip(*args):
+    return subprocess.run([sys.executable, "-m", "pip", *args, "-q", "--disable-pip-version-check"],
+                          check=False, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def installed_plugin(tmp_path_factory):
+    """``my_algo_pkg`` built and installed into this environment by pip (no network), then removed."""
+    pkg_dir = tmp_path_factory.mktemp("plugin") / "my_algo_pkg"
+    (pkg_dir / "my_algo_pkg").mkdir(parents=True)
+    (pkg_dir / "pyproject.toml").write_text(textwrap.dedent(PYPROJECT))
+    (pkg_dir / "my_algo_pkg" / "__init__.py").write_text(textwrap.dedent(PLUGIN))
+    try:
+        out = pip("install", "--no-deps", "--no-build-isolation", "--no-index", str(pkg_dir))
+        assert out.returncode == 0, out.stdout + out.stderr
+        yield pkg_dir
+    finally:
+        out = pip("uninstall", "-y", "my-algo-pkg")
+        assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_external_package_registers_an_algorithm(installed_plugin, tmp_path):
+    out = cli(tmp_path, "algo=mine", "algo.greeting=hi", "task=locomotion", "num_envs=2")
+    assert out.returncode == 0, out.stderr
+    record = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["algo"] == "mine" and record["hello"] == "hi" and record["steps"] == 5
+    assert record["task"] == "locomotion" and record["num_envs"] == 2
+    assert math.isfinite(record["mean_chassis_x"])
+    assert "hello=hi" in out.stdout
+
+    listed = cli(tmp_path / "nope", "algo=nope")
+    assert listed.returncode != 0
+    assert "Available options in 'algo'" in listed.stderr
+    available = listed.stderr.split("Available options in 'algo'", 1)[1].split()
+    assert {"mine", "sac", "random", "g2p"} <= set(available), listed.stderr
