@@ -187,7 +187,6 @@ class PPO:
 
     def train(self, progress: bool = True, log=None) -> list[list[float]]:
         """Train every run for ``total_steps``; episode returns per run."""
-        c, R = self.cfg, self.runs
         # Tiny tensors and MuJoCo's own threads: torch's intra-op threads would only
         # spin against the simulation (measured: tanh of 45 x 64 values took 7 ms).
         threads = torch.get_num_threads()
