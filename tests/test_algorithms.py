@@ -4,34 +4,24 @@ another package, installed with pip, that registers itself through the
 
 import json
 import math
-import os
 import re
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 
 from tendon_rl import algos
 from tendon_rl.config import ConfigError
-from tendon_rl.train import CONFIG_DIR, run
+from tendon_rl.train import run
 
-ROOT = Path(__file__).resolve().parent.parent
+from helpers import cli, config  # noqa: E402
 TINY_SAC = ("algo=sac", "task=locomotion", "algo.total_frames=600", "algo.frames_per_batch=200",
             "algo.init_random_frames=200", "algo.batch_size=32", "algo.hidden=[64,64]")
 
 
-def config(*overrides):
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
-        return compose("train", overrides=list(overrides))
 
 
-def cli(run_dir, *args):
-    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
-    return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={run_dir}", *args],
-                          check=False, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
 
 
 def numbers(record: dict) -> dict:

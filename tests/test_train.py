@@ -1,32 +1,20 @@
 """The command line: a real Hydra composition and real runs, as a user types them."""
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from tendon_rl import algos
 from tendon_rl.config import ConfigError, validate
-from tendon_rl.train import CONFIG_DIR, run
+from tendon_rl.train import run
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def config(*overrides):
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
-        return compose("train", overrides=list(overrides))
+from helpers import cli, config  # noqa: E402
 
 
-def cli(tmp_path, *args):
-    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
-    return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={tmp_path}", *args],
-                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
 
 
 def test_composition_defaults_and_overrides():

@@ -1,0 +1,26 @@
+"""What several test files use: a real Hydra composition of the train config, and the
+train command run as a user runs it."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+
+from tendon_rl.train import CONFIG_DIR
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def config(*overrides):
+    """The composed train config with ``overrides``, as the command line would give it."""
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("train", overrides=list(overrides))
+
+
+def cli(run_dir, *args):
+    """``python -m tendon_rl.train hydra.run.dir=run_dir *args`` in a subprocess."""
+    env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
+    return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={run_dir}", *args],
+                          check=False, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
