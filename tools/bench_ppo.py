@@ -71,10 +71,10 @@ def main() -> None:
     alone = sum(sb3_run(j) for j in jobs) / len(jobs)
     print(f"stable-baselines3, one run at a time: {alone:8.0f} frames/s")
     with mp.get_context("spawn").Pool(cpus) as pool:
-        t = time.perf_counter()
-        pool.map(sb3_run, [(STIFFNESS[i % len(STIFFNESS)], i, args.steps) for i in range(cpus)])
-        parallel = cpus * args.steps / (time.perf_counter() - t)
-    print(f"stable-baselines3, {cpus} processes: {parallel:8.0f} frames/s (aggregate, start-up included)")
+        # Each process times its own training (start-up excluded); they run at once, so
+        # the aggregate is their sum (generous to the baseline).
+        parallel = sum(pool.map(sb3_run, [(STIFFNESS[i % len(STIFFNESS)], i, args.steps) for i in range(cpus)]))
+    print(f"stable-baselines3, {cpus} processes at once: {parallel:8.0f} frames/s (sum of each one's rate)")
     best = max(alone, parallel)
     print(f"ratio: {ours_fps / best:.2f}")
 
