@@ -136,9 +136,12 @@ class TendonLegEnv(EnvBase):
                         d["ten_velocity"], d["actuator_force"], self._stiffness,
                         self.model.tendon_lengthspring[:, 0], self.model.tendon_damping)
         if self._targets is not None:
-            step = np.minimum(self._steps, self._targets.shape[1] - 1)
-            obs["target"] = self._targets[np.arange(self.num_envs), step]
+            obs["target"] = self._target_at(self._steps)
         return obs
+
+    def _target_at(self, steps: np.ndarray) -> np.ndarray:
+        """Each simulation's target posture at its step ``steps`` (the last one past the end)."""
+        return self._targets[np.arange(self.num_envs), np.minimum(steps, self._targets.shape[1] - 1)]
 
     def _tensordict(self, obs: dict, done: np.ndarray, **extra) -> TensorDict:
         """Observation entries and done flags ``[N, 3]`` (done, terminated, truncated)."""
@@ -201,9 +204,7 @@ class TendonLegEnv(EnvBase):
         self._warnings = warnings
         self._diverged |= diverged
         obs = self._observation()
-        target_now = None
-        if self._targets is not None:
-            target_now = self._targets[np.arange(self.num_envs), np.minimum(self._steps - 1, self._targets.shape[1] - 1)]
+        target_now = None if self._targets is None else self._target_at(self._steps - 1)
         reward = self.task.reward(x_before, obs, target_now, self.control_dt)
         if diverged.any():
             # A diverged state says nothing about the policy: no reward, and no

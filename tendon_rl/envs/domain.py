@@ -22,7 +22,7 @@ from dm_env import specs
 from dm_control import mujoco as dm_mujoco
 
 from tendon_rl.envs import tasks as T
-from tendon_rl.envs.model import JOINTS, TENDONS, model_xml
+from tendon_rl.envs.model import JOINTS, TENDONS, check_stiffness, model_xml
 
 SUITE = containers.TaggedTasks()
 
@@ -65,7 +65,7 @@ class Physics(dm_mujoco.Physics):
         return self.named.model.tendon_stiffness[list(TENDONS)]
 
     def set_stiffness(self, stiffness: float) -> None:
-        self.model.tendon_stiffness[:] = T.check_stiffness(stiffness)
+        self.model.tendon_stiffness[:] = check_stiffness(stiffness)
 
     def joint_angles(self) -> np.ndarray:
         return self.named.data.qpos[list(JOINTS)].copy()

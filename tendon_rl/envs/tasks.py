@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.envs.model import JOINTS, check_choice, check_stiffness  # noqa: F401
+from tendon_rl.envs.model import JOINTS, check_choice
 
 # Physics timestep of the published runs: 100 Hz.
 PHYSICS_DT = 0.01

@@ -108,11 +108,16 @@ class G2P:
         # The control period of the air tasks: one physics step.
         self.dt = float(model_options.get("timestep", PHYSICS_DT))
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
-        self.inverse_map = make_inverse_map([seeding.torch_generator(r) for r in rngs], cfg.hidden)
-        self.trainer = InverseMapTrainer(self.inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
+        inverse_map = make_inverse_map([seeding.torch_generator(r) for r in rngs], cfg.hidden)
+        self.trainer = InverseMapTrainer(inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
                                          val_fraction=cfg.val_fraction)
         self.data: TensorDict | None = None  # cumulative (kinematics, activation) per run
         self.diverged = np.zeros(len(self.seeds), dtype=bool)
+
+    @property
+    def inverse_map(self):
+        """The runs' inverse maps (one ensemble, a member per run)."""
+        return self.trainer.inverse_map
 
     @property
     def runs(self) -> int:
@@ -179,5 +184,4 @@ class G2P:
         out.diverged = self.diverged[index.numpy()].copy()
         out.data = None if self.data is None else self.data[index].clone()
         out.trainer = self.trainer.select(index)
-        out.inverse_map = out.trainer.inverse_map
         return out
