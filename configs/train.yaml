@@ -5,11 +5,13 @@ defaults:
   - algo: random
   - _self_
 
+# A run's directory is a function of what it computes (tendon_rl.config.run_id), the same
+# whether it runs alone or in a sweep: a completed run is found there and not run again.
 hydra:
   run:
-    dir: runs/${hydra:runtime.choices.algo}/${now:%Y-%m-%d_%H-%M-%S}_k${stiffness}_s${seed}
+    dir: ${out}/${hydra:runtime.choices.algo}/${tendon_rl.run_id:}
   sweep:
-    dir: runs/multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra:job.num}_${hydra:job.override_dirname}
+    dir: ${out}
+    subdir: ${hydra:runtime.choices.algo}/${tendon_rl.run_id:}
   job:
     chdir: false

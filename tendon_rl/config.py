@@ -7,12 +7,14 @@ work starts, with a message naming the field and what is allowed.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from tendon_rl.envs.model import INTEGRATORS, check_stiffness
 from tendon_rl.envs.tasks import TASKS
@@ -48,9 +50,45 @@ class TrainConfig:
     seed: int = 0  # seeds every random stream of the run
     num_envs: int = 1  # simulations stepped together in one batch
     steps: int | None = None  # control steps per simulation; None: one episode of the task
+    out: str = "runs"  # runs go to <out>/<algo>/<run id>; a completed run there is not run again
     model: ModelConfig = field(default_factory=ModelConfig)
     wandb: WandbConfig = field(default_factory=WandbConfig)
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
+
+
+# Fields that say where a run goes or how it is watched, not what it computes.
+NOT_IDENTITY = ("out", "wandb", "hydra")
+
+
+def identity(cfg: DictConfig) -> dict:
+    """What a run computes: its resolved config without where it goes or how it is logged.
+
+    ``task`` is filled in with the algorithm's default, so naming the default task or
+    leaving it out is the same run."""
+    from tendon_rl.algos import registry
+
+    data = {}
+    for key in cfg:
+        if key not in NOT_IDENTITY:  # (not resolving hydra's node: its run dir names this id)
+            value = cfg[key]
+            data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
+    data["algo_name"] = registry.of(cfg).name
+    if data.get("task") is None:
+        data["task"] = registry.of(cfg).task
+    return data
+
+
+def config_hash(cfg: DictConfig) -> str:
+    """A digest of :func:`identity`: equal for the same run, different for any other."""
+    text = json.dumps(identity(cfg), sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def run_id(cfg: DictConfig) -> str:
+    """The run's directory name: readable for the fields a sweep varies, unique by digest:
+    ``<task>-k<stiffness>-s<seed>-<digest>``."""
+    data = identity(cfg)
+    return f"{data['task']}-k{data['stiffness']:g}-s{data['seed']}-{config_hash(cfg)[:10]}"
 
 
 def _choice(name: str, value, allowed) -> None:

@@ -2,8 +2,10 @@
 
 Composes the typed config (``configs/train.yaml`` + the structured configs in Hydra's
 ConfigStore), checks it, runs the chosen algorithm, prints a one-line summary and
-writes ``metrics.json`` and the resolved ``config.yaml`` into the run directory.
-Any Hydra override works, and ``-m`` sweeps: ``python -m tendon_rl.train -m stiffness=0,7000``.
+writes ``metrics.json`` and the resolved ``config.yaml`` into the run directory,
+``<out>/<algo>/<run id>`` (:func:`tendon_rl.config.run_id`). A run whose complete
+``metrics.json`` is there already is not run again. Any Hydra override works, and ``-m``
+sweeps: ``python -m tendon_rl.train -m stiffness=0,7000 seed=0,1``.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 import hydra
@@ -18,29 +21,71 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import ConfigError, validate
+from tendon_rl.config import ConfigError, config_hash, run_id, validate
 
 CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
+# Metrics that measure the machine, not the run: kept apart in the record's "timing",
+# so that records of the same run compare equal wherever it ran.
+TIMING = ("steps_per_second", "frames_per_second")
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` atomically: the file is complete or absent, never half-written."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def write_json(path: Path, data) -> None:
-    """Write JSON atomically: the file is complete or absent, never half-written."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    """Write JSON atomically (no NaN: a value that is not a number is an error)."""
+    write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
+
+
+def completed(run_dir: Path, digest: str) -> dict | None:
+    """The record of the run in ``run_dir`` if it completed with config digest ``digest``.
+
+    ``metrics.json`` is written last and atomically, so it is whole or absent; one that
+    does not parse, or is another config's, does not count as complete (and is redone)."""
+    path = run_dir / "metrics.json"
+    if not path.exists():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        print(f"tendon_rl.train: {path} is unreadable ({e}); running again", file=sys.stderr)
+        return None
+    if not isinstance(record, dict) or record.get("config_hash") != digest:
+        print(f"tendon_rl.train: {path} belongs to another config; running again", file=sys.stderr)
+        return None
+    return record
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    """Check ``cfg``, run its algorithm, write ``metrics.json`` and ``config.yaml``."""
+    """Check ``cfg``, run its algorithm, write ``metrics.json`` and ``config.yaml``;
+    a run already completed in ``run_dir`` is returned as it was, not run again."""
     algo = algos.registry.of(cfg)
     if cfg.task is None:
         cfg.task = algo.task
     validate(cfg)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    digest = config_hash(cfg)
+    record = completed(run_dir, digest)
+    if record is not None:
+        print(f"tendon_rl.train: {run_dir} is complete; not run again (delete it to rerun)", file=sys.stderr)
+        return record
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    except OSError as e:
+        raise ConfigError(f"the run directory {run_dir} is not writable: {e.strerror or e}") from None
+    start = time.perf_counter()
     metrics = algo.run(cfg, run_dir)
+    timing = {"seconds": time.perf_counter() - start} | {k: metrics.pop(k) for k in TIMING if k in metrics}
     record = {"algo": algo.name, "task": cfg.task, "stiffness": cfg.stiffness, "seed": cfg.seed,
-              "num_envs": cfg.num_envs, **metrics}
+              "num_envs": cfg.num_envs, "run_id": run_id(cfg), "config_hash": digest, **metrics,
+              "timing": timing}
     write_json(run_dir / "metrics.json", record)
     return record
 
@@ -50,14 +95,17 @@ def summary(record: dict, run_dir: Path) -> str:
     def shown(k, v):
         if isinstance(v, float):
             return f"{k}={v:.4g}"
+        if k == "timing":
+            return ", ".join(f"{name}={x:.4g}" for name, x in v.items())
         if isinstance(v, dict):
             return f"{k}={v['mean']:.4g}" if "mean" in v else None
-        return None if isinstance(v, list) else f"{k}={v}"
+        return None if isinstance(v, list) or k == "config_hash" else f"{k}={v}"
     parts = [s for s in (shown(k, v) for k, v in record.items()) if s]
     return f"{', '.join(parts)} -> {run_dir}"
 
 
 algos.load_plugins()
+OmegaConf.register_new_resolver("tendon_rl.run_id", lambda *, _root_: run_id(_root_), replace=True)
 
 
 @hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="train")
@@ -69,6 +117,15 @@ def main(cfg: DictConfig) -> None:
         # A bad value is the user's to fix: one line naming it, not a traceback.
         print(f"tendon_rl.train: error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print(f"tendon_rl.train: interrupted; {run_dir} has no metrics.json, so the same command "
+              "runs it again (PPO resumes from its last checkpoint)", file=sys.stderr)
+        raise SystemExit(130) from None
+    except OSError as e:
+        # A full disk or a directory gone: say which file; what was written whole stays.
+        print(f"tendon_rl.train: error: could not write {e.filename or run_dir}: {e.strerror or e}",
+              file=sys.stderr)
+        raise SystemExit(1) from None
     print(summary(record, run_dir))
 
 

@@ -36,8 +36,9 @@ def test_sac_runs_and_writes_finite_metrics(tmp_path):
     assert saved == record and saved["algo"] == "sac"
     assert saved["frames"] == 600 and saved["gradient_steps"] > 0
     assert saved["episodes"] == 0 and saved["episode_return_mean"] is None  # 600 < one 1000-step episode
-    for key in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy", "frames_per_second"):
+    for key in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy"):
         assert isinstance(saved[key], float), key
+    assert saved["timing"]["frames_per_second"] > 0
     assert all(math.isfinite(v) for v in numbers(saved).values())
 
 

@@ -99,10 +99,10 @@ def test_an_ensemble_trains_each_map_exactly_as_alone():
         rng = seeding.generators([s], 1, seeding.MAP)
         alone = InverseMapTrainer(make_inverse_map([seeding.torch_generator(r) for r in rng]), rng)
         c = alone.fit(data[i:i + 1], 3)
-        np.testing.assert_allclose(curves["train_mse"][i], c["train_mse"][0], rtol=1e-6)
-        np.testing.assert_allclose(curves["val_mse"][i], c["val_mse"][0], rtol=1e-6)
+        np.testing.assert_array_equal(curves["train_mse"][i], c["train_mse"][0])
+        np.testing.assert_array_equal(curves["val_mse"][i], c["val_mse"][0])
         for p_ens, p_alone in zip(ens.inverse_map.parameters(), alone.inverse_map.parameters()):
-            torch.testing.assert_close(p_ens[i], p_alone[0], rtol=1e-6, atol=1e-7)
+            assert torch.equal(p_ens[i], p_alone[0])
     assert curves["train_mse"][:, -1].std() > 0  # the members really differ
 
 
@@ -138,7 +138,7 @@ def test_a_run_alone_equals_the_same_run_in_a_batch():
     alone.babble([7000.0])
     alone.fit()
     err_alone = alone.rmse(alone.attempt(target[:1], [7000.0]))
-    np.testing.assert_allclose(err_batch[1], err_alone[0], rtol=1e-5)
+    np.testing.assert_array_equal(err_batch[1], err_alone[0])  # bit for bit
     assert not np.allclose(err_batch[1], err_batch[2])
 
 

@@ -54,14 +54,14 @@ def test_gradient_norms_are_clipped_per_run():
     torch.testing.assert_close(p.grad[1], torch.tensor([0.1, 0.0, 0.0]))  # under the limit: untouched
 
 
-def test_a_run_learns_in_a_batch_as_it_would_alone():
-    """Same data, noise and shuffling; the only difference is float rounding of batched
-    reductions in the backward pass (about 1e-8 per update)."""
+def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
+    """Same data, noise and shuffling, and no computation whose rounding depends on how
+    many runs share the batch: parameters and returns are equal, not merely close."""
     batch = PPO(SHORT, [0.0, 5000.0, 20000.0], [0, 1, 2])
     returns = batch.train(progress=False)
     alone = PPO(SHORT, [5000.0], [1])
     returns_alone = alone.train(progress=False)
-    np.testing.assert_allclose(returns[1], returns_alone[0], rtol=1e-4)
+    assert returns[1] == returns_alone[0]
     for p, q in zip(batch.params, alone.params):
-        torch.testing.assert_close(p[1], q[0], rtol=1e-3, atol=1e-3)
+        assert torch.equal(p[1], q[0])
     assert not np.allclose(returns[0], returns[2])  # the runs really differ

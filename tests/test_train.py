@@ -68,7 +68,7 @@ def test_same_seed_same_numbers(tmp_path):
     a = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "a")
     b = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "b")
     c = run(config("task=p2p", "steps=200", "seed=6", "num_envs=2"), tmp_path / "c")
-    drop = lambda r: {k: v for k, v in r.items() if k != "steps_per_second"}  # noqa: E731
+    drop = lambda r: {k: v for k, v in r.items() if k != "timing"}  # noqa: E731
     assert drop(a) == drop(b)
     assert a["mean_reward"] != c["mean_reward"]
 

@@ -57,6 +57,11 @@ class EnsembleMLP(nn.Module):
         x = x.reshape(shape[0], -1, shape[-1])
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.einsum("ebi,eio->ebo", x, w) + b  # faster than baddbmm for tiny layers
+            if w.shape[-1] == 1:
+                # A product and a row sum: batched matrix products round a one-column output
+                # differently for E members than for one, and a member must not depend on E.
+                x = (x * w.transpose(1, 2)).sum(-1, keepdim=True) + b
+            else:
+                x = torch.einsum("ebi,eio->ebo", x, w) + b  # faster than baddbmm for tiny layers
             x = ACTIVATIONS[self.output if i == last else self.activation](x)
         return x.reshape(*shape[:-1], x.shape[-1])
