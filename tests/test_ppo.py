@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from tendon_rl.algos.ppo import PPO, PPOConfig, RunNormal, per_run_clip_
+from tendon_rl.algos.ppo import PPO, CheckpointError, NoiseStream, PPOConfig, RunNormal, per_run_clip_
 
 SHORT = PPOConfig(total_steps=1024, rollout=256)
 
@@ -40,9 +40,44 @@ def test_lr_and_clip_anneal_linearly_to_zero():
 
 def test_sampling_noise_is_per_run():
     loc, scale = torch.zeros(3, 2), torch.ones(3, 2)
-    a = RunNormal(loc, scale, [torch.Generator().manual_seed(s) for s in (5, 6, 7)]).sample()
-    b = RunNormal(loc[1:2], scale[1:2], [torch.Generator().manual_seed(6)]).sample()
-    torch.testing.assert_close(a[1], b[0], rtol=0, atol=0)
+    batch = NoiseStream([torch.Generator().manual_seed(s) for s in (5, 6, 7)], block=4)
+    alone = NoiseStream([torch.Generator().manual_seed(6)], block=4)
+    for _ in range(6):  # across a refill of the blocks
+        a = RunNormal(loc, scale, batch).sample()
+        b = RunNormal(loc[1:2], scale[1:2], alone).sample()
+        assert torch.equal(a[1], b[0]) and not torch.equal(a[0], a[1])
+
+
+def test_an_interrupted_training_resumes_bit_for_bit(tmp_path):
+    """Killed after its third update (checkpoints after every update), then resumed in
+    a new trainer: the simulations mid-episode, noise, shuffling, Adam and returns carry on."""
+    cfg = PPOConfig(total_steps=1280, rollout=256)  # 5 updates; episodes end at step 1000, mid-rollout
+    whole = PPO(cfg, [0.0, 5000.0], [0, 1])
+    returns = whole.train(progress=False)
+
+    def stop(update, logs):
+        if update == 3:
+            raise KeyboardInterrupt
+
+    ckpt = tmp_path / "checkpoint.pt"
+    with pytest.raises(KeyboardInterrupt):
+        PPO(cfg, [0.0, 5000.0], [0, 1]).train(progress=False, log=stop, checkpoint=ckpt, checkpoint_every_s=0)
+    assert torch.load(ckpt, weights_only=False)["update"] == 3
+    resumed = PPO(cfg, [0.0, 5000.0], [0, 1])
+    assert resumed.train(progress=False, checkpoint=ckpt) == returns
+    for p, q in zip(whole.params, resumed.params):
+        assert torch.equal(p, q)
+    assert torch.load(ckpt, weights_only=False)["update"] == 5
+
+
+def test_a_damaged_or_foreign_checkpoint_is_refused(tmp_path):
+    ckpt = tmp_path / "checkpoint.pt"
+    PPO(SHORT, [0.0], [0]).train(progress=False, checkpoint=ckpt)
+    with pytest.raises(CheckpointError, match="checkpoint of another training"):
+        PPO(SHORT, [0.0], [1]).train(progress=False, checkpoint=ckpt)
+    ckpt.write_bytes(ckpt.read_bytes()[:1000])  # truncated
+    with pytest.raises(CheckpointError, match=r"checkpoint.pt is not a readable checkpoint .*delete it"):
+        PPO(SHORT, [0.0], [0]).train(progress=False, checkpoint=ckpt)
 
 
 def test_gradient_norms_are_clipped_per_run():

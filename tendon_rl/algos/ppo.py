@@ -12,11 +12,14 @@ stream, and Adam is elementwise, so each run learns exactly as it would alone.
 from __future__ import annotations
 
 import math
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import distributions as D
@@ -30,6 +33,14 @@ from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.ensemble import EnsembleMLP
+from tendon_rl.config import ConfigError
+
+CHECKPOINT_FORMAT = "tendon_rl.ppo/1"
+
+
+class CheckpointError(ConfigError):
+    """A checkpoint that cannot be resumed; the message names the file and what to do."""
+
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
 OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
@@ -56,20 +67,49 @@ class PPOConfig:
     log_std_init: float = 0.0  # state-independent log standard deviation at the start
 
 
+class NoiseStream:
+    """Standard normal noise ``[R, A]`` per call, row r from run r's own generator.
+
+    Each run draws ``block`` calls' worth at a time (one generator call per run per
+    block, not per step), so run r's noise sequence is the same in any batch."""
+
+    def __init__(self, generators: list[torch.Generator], block: int):
+        self.generators, self.block = generators, block
+        self._buffer, self._next = None, block
+
+    def __call__(self, shape: torch.Size) -> torch.Tensor:
+        R, actions = shape[0], shape[-1]
+        if len(shape) != 2 or R != len(self.generators):
+            return torch.stack([torch.randn(shape[1:], generator=g) for g in self.generators])
+        if self._buffer is None or self._next == self.block or self._buffer.shape[-1] != actions:
+            self._buffer = torch.stack([torch.randn(self.block, actions, generator=g) for g in self.generators])
+            self._next = 0
+        self._next += 1
+        return self._buffer[:, self._next - 1]
+
+    def state_dict(self) -> dict:
+        return {"generators": [g.get_state() for g in self.generators], "buffer": self._buffer, "next": self._next}
+
+    def load_state_dict(self, state: dict) -> None:
+        for g, st in zip(self.generators, state["generators"]):
+            g.set_state(st)
+        self._buffer, self._next = state["buffer"], state["next"]
+
+
 class RunNormal(D.Independent):
     """A diagonal Normal over ``[R, *B, A]`` whose samples for run r come from run r's
-    generator, so a run's exploration noise does not depend on the other runs."""
+    stream (:class:`NoiseStream`), so a run's exploration noise does not depend on the
+    other runs."""
 
-    def __init__(self, loc, scale, generators=None):
+    def __init__(self, loc, scale, noise: NoiseStream | None = None):
         super().__init__(D.Normal(loc, scale), 1)
-        self.generators = generators
+        self.noise = noise
 
     def rsample(self, sample_shape=torch.Size()):
         loc, scale = self.base_dist.loc, self.base_dist.scale
-        if self.generators is None or sample_shape:
+        if self.noise is None or sample_shape:
             return super().rsample(sample_shape)
-        noise = torch.stack([torch.randn(loc.shape[1:], generator=g) for g in self.generators])
-        return loc + scale * noise
+        return loc + scale * self.noise(loc.shape)
 
     def sample(self, sample_shape=torch.Size()):
         with torch.no_grad():
@@ -112,6 +152,7 @@ class PPO:
         R = self.runs = len(self.seeds)
         rngs = seeding.generators(self.seeds, R, seeding.POLICY)
         self.generators = {k: [seeding.torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
+        self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
         env = make_env("locomotion", stiffness=stiffness, num_envs=R, seed=self.seeds, **model_options)
         self.control_dt = env.control_dt
         self.env = TransformedEnv(env, CatTensors(list(OBSERVATION), "observation", del_keys=False, sort=False))
@@ -124,7 +165,7 @@ class PPO:
             TensorDictModule(StateIndependentScale(R, n_act, cfg.log_std_init), in_keys=["loc"],
                              out_keys=["loc", "scale"]))
         self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
-                                        distribution_kwargs={"generators": self.generators["noise"]},
+                                        distribution_kwargs={"noise": self.noise},
                                         return_log_prob=True, spec=env.action_spec)
         self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
                                     in_keys=["observation"])
@@ -185,26 +226,88 @@ class PPO:
                 steps += 1
         return {f"train/{k}": v / steps for k, v in logs.items()}
 
-    def train(self, progress: bool = True, log=None) -> list[list[float]]:
-        """Train every run for ``total_steps``; episode returns per run."""
+    def train(self, progress: bool = True, log=None, checkpoint: Path | None = None,
+              checkpoint_every_s: float = 60.0) -> list[list[float]]:
+        """Train every run for ``total_steps``; episode returns per run.
+
+        With ``checkpoint``, the whole state (networks, Adam, every random stream, the
+        simulations mid-episode, the returns so far) is saved there atomically every
+        ``checkpoint_every_s`` seconds and at the end, and a checkpoint found there is
+        resumed: a run interrupted and resumed is bit for bit the run uninterrupted.
+        """
         # Tiny tensors and MuJoCo's own threads: torch's intra-op threads would only
         # spin against the simulation (measured: tanh of 45 x 64 values took 7 ms).
         threads = torch.get_num_threads()
         torch.set_num_threads(1)
         try:
-            return self._train(progress, log)
+            return self._train(progress, log, checkpoint, checkpoint_every_s)
         finally:
             torch.set_num_threads(threads)
 
-    def _train(self, progress, log):
+    def _identity(self) -> dict:
+        cfg = asdict(self.cfg) if is_dataclass(self.cfg) else OmegaConf.to_container(self.cfg, resolve=True)
+        return {"config": cfg, "seeds": [int(s) for s in self.seeds],
+                "stiffness": self.env.base_env.stiffness.tolist()}
+
+    def state_dict(self, update: int) -> dict:
+        """Everything a resumed run needs, after ``update`` updates."""
+        return {"format": CHECKPOINT_FORMAT, "identity": self._identity(), "update": update,
+                "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                "optimizer": self.optimizer.state_dict(), "noise": self.noise.state_dict(),
+                "shuffle": [g.get_state() for g in self.generators["shuffle"]],
+                "env": self.env.base_env.get_state(), "episodes": self.episodes, "running": self._running.copy()}
+
+    def save(self, path: Path, update: int) -> None:
+        """Write the checkpoint after ``update`` updates atomically: whole or not there."""
+        tmp = path.with_name(f".{path.name}.tmp")
+        try:
+            torch.save(self.state_dict(update), tmp)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def load(self, path: Path) -> dict:
+        """The checkpoint at ``path``, checked to be this batch's; :class:`CheckpointError` if not."""
+        try:
+            state = torch.load(path, weights_only=False)
+            if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+                raise ValueError("not a tendon_rl PPO checkpoint")
+        except Exception as e:  # truncated, corrupted or foreign: never half-used
+            raise CheckpointError(f"{path} is not a readable checkpoint ({type(e).__name__}: {e}); "
+                                  "delete it to start this training over") from None
+        if state["identity"] != self._identity():
+            raise CheckpointError(f"{path} is the checkpoint of another training (config, seeds or stiffness "
+                                  "differ); delete it or choose another output directory")
+        return state
+
+    def _restore(self, state: dict) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.noise.load_state_dict(state["noise"])
+        for g, st in zip(self.generators["shuffle"], state["shuffle"]):
+            g.set_state(st)
+        self.episodes = [list(e) for e in state["episodes"]]
+        self._running = np.array(state["running"])
+
+    def _train(self, progress, log, checkpoint, every_s):
         c, R = self.cfg, self.runs
-        collector = Collector(self.env, self.actor, frames_per_batch=R * c.rollout,
-                              total_frames=R * c.rollout * self.updates, auto_register_policy_transforms=False)
-        batches = iter(collector)
-        start = time.perf_counter()
-        with tqdm(total=self.updates, desc=f"PPO ({R} runs)", unit="update", disable=not progress,
-                  leave=False) as bar:
-            for update in range(self.updates):
+        state = self.load(checkpoint) if checkpoint is not None and Path(checkpoint).exists() else None
+        first = 0 if state is None else state["update"]
+        if state is not None:
+            self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
+        left = self.updates - first
+        collector = None
+        if left:
+            collector = Collector(self.env, self.actor, frames_per_batch=R * c.rollout,
+                                  total_frames=R * c.rollout * left, auto_register_policy_transforms=False)
+        if state is not None:
+            self._restore(state)  # after the collector: its trial call of the policy drew noise
+        batches = iter(collector) if collector is not None else iter(())
+        start = saved = time.perf_counter()
+        with tqdm(total=self.updates, initial=first, desc=f"PPO ({R} runs)", unit="update",
+                  disable=not progress, leave=False) as bar:
+            for update in range(first, self.updates):
                 t0 = time.perf_counter()
                 with torch.no_grad():
                     batch = next(batches)
@@ -212,14 +315,20 @@ class PPO:
                 self._record_episodes(batch)
                 logs = self.update(batch, update)
                 logs |= {"time/collect": t1 - t0, "time/update": time.perf_counter() - t1,
-                         "time/fps": R * c.rollout * (update + 1) / (time.perf_counter() - start)}
+                         "time/fps": R * c.rollout * (update + 1 - first) / (time.perf_counter() - start)}
                 if log is not None:
                     log(update, logs)
                 bar.update(1)
                 done = [e[-1] for e in self.episodes if e]
                 if done:
                     bar.set_postfix(displacement=f"{0.01 * np.mean(done):.2f}")
-        collector.shutdown()
+                if checkpoint is not None and time.perf_counter() - saved >= every_s:
+                    self.save(Path(checkpoint), update + 1)
+                    saved = time.perf_counter()
+        if collector is not None:
+            collector.shutdown()
+        if checkpoint is not None and (state is None or left):
+            self.save(Path(checkpoint), self.updates)
         return self.episodes
 
 
@@ -237,7 +346,6 @@ def evaluate(ppo: PPO, run: int = 0) -> dict[str, np.ndarray]:
 def run(cfg, run_dir) -> dict:
     """``algo=ppo``: train one run (K = ``stiffness``, ``seed``) on the ``locomotion`` task."""
     from tendon_rl import tracking
-    from tendon_rl.config import ConfigError
     from tendon_rl.envs import make_model
     from tendon_rl.recording import record_trajectory
 
@@ -260,14 +368,12 @@ def run(cfg, run_dir) -> dict:
             ep = ppo.episodes[0]
             wandb_run.log(logs | ({"train/displacement": 0.01 * ep[-1]} if ep else {}), step=update)
 
-    returns = ppo.train(log=log)[0]
+    returns = ppo.train(log=log, checkpoint=run_dir / "checkpoint.pt")[0]
     ev = evaluate(ppo)
     record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", cfg.stiffness, **cfg.model), ev["qpos"],
                       dt=ppo.control_dt, activation=ev["action"], contacts=True,
                       extra_scalars={"chassis_x": ev["qpos"][:, 0], "reward": ev["reward"]},
                       name=f"tendon_rl_ppo_k{cfg.stiffness:g}_s{cfg.seed}")
-    torch.save({"actor": ppo.actor.state_dict(), "critic": ppo.critic.state_dict(),
-                "optimizer": ppo.optimizer.state_dict()}, run_dir / "checkpoint.pt")
     metrics = {"episodes": len(returns),
                "displacement": [0.01 * r for r in returns],
                "displacement_m": [r * ppo.control_dt for r in returns],

@@ -71,6 +71,7 @@ class TendonLegEnv(EnvBase):
         self._warnings = np.zeros(n)
         self._diverged = np.zeros(n, dtype=bool)
         self._targets = None
+        self._resuming = None  # the observation set_state left for the next reset
         self._set_seed(seed)
         self._make_specs()
         self._reset_sims(np.arange(n))
@@ -183,9 +184,40 @@ class TendonLegEnv(EnvBase):
         self._reset_sims(ids)
         return out, diverged
 
+    # saving and resuming ---------------------------------------------------
+    def get_state(self) -> dict:
+        """Everything the simulations' futures depend on: MuJoCo's integration state of
+        every simulation (warm start included), steps, divergence flags, targets, stiffness
+        and random streams. :meth:`set_state` in a fresh env continues bit for bit."""
+        # The observation as last returned (a tendon force is the step's, not the state's).
+        return {"sim": self.sim.state.copy(), "observation": self._observation(),
+                "steps": self._steps.copy(), "diverged": self._diverged.copy(),
+                "targets": None if self._targets is None else self._targets.copy(),
+                "stiffness": self._stiffness[:, 0].copy(), "rngs": [r.bit_generator.state for r in self._rngs]}
+
+    def set_state(self, state: dict) -> None:
+        """Continue from :meth:`get_state`'s ``state``. The next full reset (the one a
+        collector makes when it starts) returns this state's observation instead of
+        starting new episodes; later resets are resets."""
+        if state["sim"].shape != self.sim.state.shape:
+            raise ValueError(f"state holds {state['sim'].shape[0]} simulations of {state['sim'].shape[1]} "
+                             f"values; this env has {self.sim.state.shape[0]} of {self.sim.state.shape[1]}")
+        self.sim.state[:] = state["sim"]
+        self._steps[:], self._diverged[:] = state["steps"], state["diverged"]
+        self._targets = None if state["targets"] is None else state["targets"].copy()
+        self._stiffness[:] = state["stiffness"][:, None]
+        for r, st in zip(self._rngs, state["rngs"]):
+            r.bit_generator.state = st
+        self.sim.forward(np.arange(self.num_envs, dtype=np.int32), stage=_VEL)
+        self._warnings = T.warning_count(self.sim.warning)
+        self._resuming = {k: np.array(v) for k, v in state["observation"].items()}
+
     # EnvBase -------------------------------------------------------------
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
         mask = None if tensordict is None else tensordict.get("_reset", None)
+        if self._resuming is not None and mask is None:
+            obs, self._resuming = self._resuming, None  # the state set by set_state, as it was
+            return self._tensordict(obs, np.zeros((self.num_envs, 3), dtype=bool))
         ids = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask.reshape(-1).numpy())
         self._reset_sims(ids)
         return self._tensordict(self._observation(), np.zeros((self.num_envs, 3), dtype=bool))
