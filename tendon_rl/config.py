@@ -51,13 +51,14 @@ class TrainConfig:
     num_envs: int = 1  # simulations stepped together in one batch
     steps: int | None = None  # control steps per simulation; None: one episode of the task
     out: str = "runs"  # runs go to <out>/<algo>/<run id>; a completed run there is not run again
+    checkpoint_s: float = 60.0  # seconds between checkpoints of a resumable algorithm (PPO)
     model: ModelConfig = field(default_factory=ModelConfig)
     wandb: WandbConfig = field(default_factory=WandbConfig)
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
 
 
 # Fields that say where a run goes or how it is watched, not what it computes.
-NOT_IDENTITY = ("out", "wandb", "hydra")
+NOT_IDENTITY = ("out", "checkpoint_s", "wandb", "hydra")
 
 
 def identity(cfg: DictConfig) -> dict:
@@ -112,6 +113,8 @@ def validate(cfg: DictConfig) -> None:
         raise ConfigError(str(e)) from None
     _at_least("num_envs", cfg.num_envs, 1)
     _at_least("seed", cfg.seed, 0)
+    if not (math.isfinite(cfg.checkpoint_s) and cfg.checkpoint_s >= 0):
+        raise ConfigError(f"checkpoint_s must be a finite number of seconds >= 0; got {cfg.checkpoint_s!r}")
     if cfg.steps is not None:
         _at_least("steps", cfg.steps, 1)
     validate_model(cfg.model)

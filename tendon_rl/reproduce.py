@@ -9,10 +9,18 @@
 Writes into ``out``: ``results.csv`` (tidy, one value per row), the figures as PNG and
 ``report.md`` (statistics and the paper's claims checked). Every file is written whole
 or not at all; the same command with the same seed gives the same numbers.
+
+Runs go in batches of ``runs_per_batch`` Monte Carlo runs (at every stiffness value):
+each batch's rows are written to ``out/batches/`` when it completes, and PPO batches
+checkpoint there as they train. The same command after an interruption (Ctrl-C, a
+killed process, a lost machine) skips the completed batches, resumes a PPO batch from
+its checkpoint, and gives the same ``results.csv`` byte for byte: a run's numbers do
+not depend on which batch it ran in.
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
 import math
@@ -32,10 +40,13 @@ from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.algos.ppo import PPOConfig
 from tendon_rl.config import ConfigError, ModelConfig, validate_model
 from tendon_rl.experiments import EXPERIMENTS
-from tendon_rl.report import write_report
+from tendon_rl.report import read_results, write_report
 
 COLUMNS = ["experiment", "condition", "stiffness", "run", "task", "step", "joint", "metric", "value"]
 MANIFEST = "experiment.json"
+BATCHES = "batches"
+# Options that change how an experiment is computed or shown, not its numbers.
+NOT_IDENTITY = ("out", "progress", "runs", "runs_per_batch", "checkpoint_s")
 
 
 @dataclass
@@ -47,6 +58,8 @@ class ReproduceConfig:
     stiffness: list[float] | None = None  # stiffness values, N/m; None: the published ones
     out: str | None = None  # output directory; None: results/<experiment>
     seed: int = 0  # run i uses seed * 1e6 + i, paired across stiffness
+    runs_per_batch: int = 10  # Monte Carlo runs (each at every stiffness) computed together; no effect on numbers
+    checkpoint_s: float = 60.0  # seconds between checkpoints of a PPO batch
     progress: bool = True  # progress bars
     g2p: G2PConfig = field(default_factory=G2PConfig)
     locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
@@ -82,6 +95,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
         raise ConfigError(f"stiffness values must be distinct; got {ks}")
     if cfg.seed < 0:
         raise ConfigError(f"seed must be an integer >= 0; got {cfg.seed}")
+    if isinstance(cfg.runs_per_batch, bool) or cfg.runs_per_batch < 1:
+        raise ConfigError(f"runs_per_batch must be an integer >= 1; got {cfg.runs_per_batch!r}")
+    if not (math.isfinite(cfg.checkpoint_s) and cfg.checkpoint_s >= 0):
+        raise ConfigError(f"checkpoint_s must be a finite number of seconds >= 0; got {cfg.checkpoint_s!r}")
     validate_model(cfg.model)
     try:
         check_config(cfg.g2p)
@@ -92,46 +109,114 @@ def resolve(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-def prepare_out(out: Path, experiment: str) -> None:
-    """Make ``out`` writable for ``experiment``, or raise :class:`ConfigError` before any work."""
+def identity(cfg: DictConfig) -> dict:
+    """What the numbers of an experiment depend on (not where they go, how many runs, or how batched)."""
+    return {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+
+
+def prepare_out(out: Path, cfg: DictConfig) -> None:
+    """Make ``out`` hold ``cfg``'s experiment (a new one, or the same one to go on with),
+    or raise :class:`ConfigError` before any work."""
     manifest = out / MANIFEST
     if manifest.exists():
-        held = json.loads(manifest.read_text()).get("experiment")
-        if held != experiment:
-            raise ConfigError(f"out={out} holds results of experiment {held!r}; choose another out for {experiment!r}")
+        try:
+            held = json.loads(manifest.read_text())
+        except ValueError as e:
+            raise ConfigError(f"out={out}: {MANIFEST} is unreadable ({e}); choose another out") from None
+        if held.get("experiment") != cfg.experiment:
+            raise ConfigError(f"out={out} holds results of experiment {held.get('experiment')!r}; "
+                              f"choose another out for {cfg.experiment!r}")
+        if held.get("identity") != identity(cfg):
+            changed = sorted(k for k in identity(cfg) if held.get("identity", {}).get(k) != identity(cfg)[k])
+            raise ConfigError(f"out={out} holds {cfg.experiment} results of another config (differs in: "
+                              f"{', '.join(changed) or 'format'}); choose another out")
     elif (out / "results.csv").exists():
         raise ConfigError(f"out={out} holds a results.csv of an unknown experiment; choose another out")
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        (out / BATCHES).mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
         probe.write_text("")
         probe.unlink()
     except OSError as e:
         raise ConfigError(f"out={out} is not a writable directory: {e.strerror or e}") from None
+    if not manifest.exists():
+        _atomic(manifest, lambda p: p.write_text(json.dumps(
+            {"experiment": cfg.experiment, "identity": identity(cfg),
+             "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2)))
 
 
 def _atomic(path: Path, write) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def batches(cfg: DictConfig) -> list[range]:
+    """The Monte Carlo runs of each batch, ``runs_per_batch`` at a time."""
+    return [range(i, min(i + cfg.runs_per_batch, cfg.runs)) for i in range(0, cfg.runs, cfg.runs_per_batch)]
+
+
+def _batch_name(runs: range) -> str:
+    return f"runs-{runs.start:05d}-{runs.stop - 1:05d}"
+
+
+def write_batch(path: Path, rows: pd.DataFrame) -> None:
+    """Write a batch's rows, then their digest: a batch is complete when both are there and agree."""
+    _atomic(path, lambda p: rows.to_csv(p, index=False))
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    _atomic(path.with_suffix(".sha256"), lambda p: p.write_text(digest + "\n"))
+
+
+def read_batch(path: Path) -> pd.DataFrame | None:
+    """A completed batch's rows; None if it did not complete (its digest was never written);
+    :class:`ConfigError` naming the file if it was changed or damaged since."""
+    digest = path.with_suffix(".sha256")
+    if not path.exists() or not digest.exists():
+        return None
+    if hashlib.sha256(path.read_bytes()).hexdigest() != digest.read_text().strip():
+        raise ConfigError(f"{path} is not the batch of results that was written (its digest differs); "
+                          "delete it to compute that batch again")
+    try:
+        return read_results(path)  # the checks of a results.csv: columns, types, finite values
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{path} is not a readable batch of results ({e}); "
+                          "delete it to compute that batch again") from None
 
 
 def reproduce(cfg: DictConfig) -> pd.DataFrame:
     """Run the experiment of ``cfg`` and write its results, figures and report into ``cfg.out``."""
     cfg = resolve(cfg)
     out = Path(cfg.out)
-    prepare_out(out, cfg.experiment)
+    prepare_out(out, cfg)
     exp = EXPERIMENTS[cfg.experiment]
+    module = importlib.import_module(exp.module)
     start = time.perf_counter()
-    rows = importlib.import_module(exp.module).run(cfg)
-    results = pd.DataFrame(rows, columns=COLUMNS)
-    _atomic(out / MANIFEST, lambda p: p.write_text(json.dumps(
-        {"experiment": cfg.experiment, "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2)))
+    parts, done = [], 0
+    plan = batches(cfg)
+    for i, runs in enumerate(plan):
+        path = out / BATCHES / f"{_batch_name(runs)}.csv"
+        rows = read_batch(path)
+        if rows is not None:
+            parts.append(rows)
+            done += 1
+            continue
+        if cfg.progress:
+            print(f"{exp.name}: batch {i + 1}/{len(plan)} (runs {runs.start}-{runs.stop - 1})", file=sys.stderr)
+        rows = pd.DataFrame(module.run(cfg, runs, checkpoint=out / BATCHES / f"{_batch_name(runs)}.pt"),
+                            columns=COLUMNS)
+        write_batch(path, rows)
+        parts.append(read_batch(path))  # as a resumed sweep will read it: one path for both
+    # One order whatever the batching, so that results.csv is the same file.
+    results = pd.concat(parts, ignore_index=True).sort_values(["condition", "stiffness", "run"], kind="stable")
     _atomic(out / "results.csv", lambda p: results.to_csv(p, index=False))
-    write_report(results, out, title=f"{exp.name}: {exp.figure}")
+    write_report(results.reset_index(drop=True), out, title=f"{exp.name}: {exp.figure}")
+    skipped = f" ({done} of {len(plan)} batches were complete already)" if done else ""
     print(f"{exp.name}: {cfg.runs} runs x {len(cfg.stiffness)} stiffness values in "
-          f"{time.perf_counter() - start:.1f} s -> {out}/results.csv, report.md")
-    return results
+          f"{time.perf_counter() - start:.1f} s{skipped} -> {out}/results.csv, report.md")
+    return results.reset_index(drop=True)
 
 
 @hydra.main(version_base=None, config_path=None, config_name="reproduce_schema")
@@ -141,6 +226,14 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as e:
         print(f"tendon_rl.reproduce: error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print("tendon_rl.reproduce: interrupted; the completed batches (and a PPO batch's last checkpoint) "
+              "are kept, and the same command goes on from them", file=sys.stderr)
+        raise SystemExit(130) from None
+    except OSError as e:
+        print(f"tendon_rl.reproduce: error: could not write {e.filename or cfg.out}: {e.strerror or e}",
+              file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

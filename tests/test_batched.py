@@ -163,8 +163,16 @@ def test_nan_action_is_an_error():
         env.step(td)
 
 
-def test_out_of_range_actions_are_clipped_to_the_control_range():
-    a, b = make_env("babble"), make_env("babble")
+def test_out_of_range_actions_are_an_error_naming_the_range():
+    env = make_env("babble", num_envs=2)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.5, 0.5, 0.5], [0.5, 1.3, -0.2]])
+    with pytest.raises(ValueError, match=r"outside \[0, 1\] \(from -0.2 to 1.3\).*clip_actions=True"):
+        env.step(td)
+
+
+def test_out_of_range_actions_are_clipped_to_the_control_range_when_asked():
+    a, b = make_env("babble", clip_actions=True), make_env("babble")
     ta = run(a, np.full((20, 1, 3), 1.7))
     tb = run(b, np.full((20, 1, 3), 1.0))
     torch.testing.assert_close(ta["joint_pos"], tb["joint_pos"], rtol=0, atol=0)

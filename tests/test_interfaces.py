@@ -98,7 +98,9 @@ def test_gym_check_env(task):
     assert info == {"diverged": False}
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert obs in space and isinstance(reward, float)
-    assert (terminated, truncated, info) == (False, False, {"diverged": False})
+    assert (terminated, truncated, info) == (False, False, {"diverged": False, "action_clipped": False})
+    # Outside the muscles' range: clipped by MuJoCo (Box convention), and said so.
+    assert env.step(np.array([1.5, 0.5, -0.1], dtype=np.float32))[4]["action_clipped"] is True
     env.close()
 
 
@@ -209,7 +211,7 @@ def test_gym_divergence_terminates():
     env = gymnasium.make(GYM_IDS["babble"], stiffness=1e6)
     env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.full(3, 0.5, np.float32))
-    assert terminated and not truncated and info == {"diverged": True}
+    assert terminated and not truncated and info == {"diverged": True, "action_clipped": False}
     assert reward == 0.0 and obs["diverged"].tolist() == [1]
     assert obs in env.observation_space
 

@@ -43,13 +43,13 @@ def main() -> None:
     t = time.perf_counter()
     for i in range(args.sequential):
         k = cfg.stiffness[i % len(cfg.stiffness)]
-        stiffness_sweep.run(config("runs=1", f"stiffness=[{k}]", f"seed={i}"))
+        stiffness_sweep.run(config("runs=1", f"stiffness=[{k}]", f"seed={i}"), range(1))
     per_run = (time.perf_counter() - t) / args.sequential
     print(f"one run at a time: {per_run:.1f} s per run (mean of {args.sequential}) "
           f"-> {per_run * total / 60:.1f} min estimated for {total} runs")
 
     t = time.perf_counter()
-    rows = stiffness_sweep.run(cfg)
+    rows = stiffness_sweep.run(cfg, range(cfg.runs))
     batched = time.perf_counter() - t
     print(f"batched: {batched:.1f} s for {total} runs ({batched / 60:.2f} min; {len(rows)} result rows)")
     print(f"speedup: {per_run * total / batched:.1f}")

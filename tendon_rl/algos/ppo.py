@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
@@ -153,7 +154,10 @@ class PPO:
         rngs = seeding.generators(self.seeds, R, seeding.POLICY)
         self.generators = {k: [seeding.torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
         self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
-        env = make_env("locomotion", stiffness=stiffness, num_envs=R, seed=self.seeds, **model_options)
+        # The Gaussian policy's actions are clipped to the muscles' range on their way
+        # to the simulation, as in the published agent (its log-probabilities are not).
+        env = make_env("locomotion", stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
+                       **model_options)
         self.control_dt = env.control_dt
         self.env = TransformedEnv(env, CatTensors(list(OBSERVATION), "observation", del_keys=False, sort=False))
         n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
@@ -295,6 +299,8 @@ class PPO:
         state = self.load(checkpoint) if checkpoint is not None and Path(checkpoint).exists() else None
         first = 0 if state is None else state["update"]
         if state is not None:
+            print(f"PPO: resuming {checkpoint} after update {first} of {self.updates}", file=sys.stderr)
+        if state is not None:
             self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
         left = self.updates - first
         collector = None
@@ -368,7 +374,7 @@ def run(cfg, run_dir) -> dict:
             ep = ppo.episodes[0]
             wandb_run.log(logs | ({"train/displacement": 0.01 * ep[-1]} if ep else {}), step=update)
 
-    returns = ppo.train(log=log, checkpoint=run_dir / "checkpoint.pt")[0]
+    returns = ppo.train(log=log, checkpoint=run_dir / "checkpoint.pt", checkpoint_every_s=cfg.checkpoint_s)[0]
     ev = evaluate(ppo)
     record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", cfg.stiffness, **cfg.model), ev["qpos"],
                       dt=ppo.control_dt, activation=ev["action"], contacts=True,

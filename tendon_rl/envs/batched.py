@@ -44,14 +44,16 @@ class TendonLegEnv(EnvBase):
     Each simulation has its own random stream (reset noise, point-to-point targets),
     spawned from ``seed``, or from ``seed[i]`` alone when a seed per simulation is given
     (then a simulation behaves the same in any batch); actions are muscle activations
-    in [0, 1].
+    in [0, 1]: one outside is an error, unless ``clip_actions`` (then it is clipped to
+    the muscles' control range, as in the published runs).
     """
 
     def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=0,
-                 nthread: int | None = None, device="cpu", **model_options):
+                 nthread: int | None = None, device="cpu", clip_actions: bool = False, **model_options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         self.task = T.get_task(task)
+        self.clip_actions = bool(clip_actions)
         self.num_envs = n = int(num_envs)
         k = _stiffness_per_sim(stiffness, n)
         super().__init__(device=device, batch_size=torch.Size([n]))
@@ -224,8 +226,8 @@ class TendonLegEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get("action")
-        if not torch.isfinite(action).all():
-            T.check_action(action.detach().cpu().numpy())  # raises, naming the problem
+        if not (torch.isfinite(action).all() if self.clip_actions else ((action >= 0) & (action <= 1)).all()):
+            T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions)  # raises, naming the problem
         s, chassis = self._state, self.layout.chassis
         x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
         s["ctrl"][:] = action.detach().cpu().numpy()
@@ -259,6 +261,7 @@ def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=0, **kwargs) -> T
       stiffness: K in N/m, a number or one per simulation.
       num_envs: number of simulations, >= 1.
       seed: an integer seeding every simulation's stream, or one integer per simulation.
-      kwargs: ``nthread`` and the model options of :func:`tendon_rl.envs.model.make_model`.
+      kwargs: ``nthread``, ``clip_actions`` (clip activations outside [0, 1] rather than
+        refuse them) and the model options of :func:`tendon_rl.envs.model.make_model`.
     """
     return TendonLegEnv(task, stiffness=stiffness, num_envs=num_envs, seed=seed, **kwargs)

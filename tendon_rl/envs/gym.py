@@ -126,7 +126,12 @@ class TendonLegGymEnv(gymnasium.Env):
         terminated = diverged or (time_step.last() and time_step.discount == 0.0)
         truncated = time_step.last() and not terminated
         self._episode_over = time_step.last()
-        return obs, float(time_step.reward), bool(terminated), bool(truncated), {"diverged": diverged}
+        # Activations outside [0, 1] are clipped by MuJoCo (gymnasium's Box convention);
+        # info says when that happened.
+        a = np.asarray(action)
+        clipped = bool(((a < 0) | (a > 1)).any())
+        return obs, float(time_step.reward), bool(terminated), bool(truncated), {"diverged": diverged,
+                                                                                  "action_clipped": clipped}
 
     def render(self):
         if self.render_mode == "rgb_array":

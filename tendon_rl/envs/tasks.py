@@ -163,17 +163,19 @@ def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, n
     return qpos, qvel
 
 
-def check_action(action: np.ndarray, n_actuators: int = 3) -> np.ndarray:
-    """Actions as float64 ``[N, 3]``; NaN or Inf is an error.
-
-    Values outside [0, 1] are clipped to the muscles' control range, as the
-    published runs did (MuJoCo's ``ctrllimited``).
-    """
+def check_action(action: np.ndarray, n_actuators: int = 3, clip: bool = True) -> np.ndarray:
+    """Actions as float64 ``[N, 3]``; NaN or Inf is an error, and so is a value outside
+    [0, 1] unless ``clip`` (then MuJoCo clips it to the muscles' control range, as the
+    published runs did: ``ctrllimited``)."""
     a = np.asarray(action, dtype=np.float64)
     if a.shape[-1] != n_actuators:
         raise ValueError(f"action must have {n_actuators} muscle activations in its last axis; got shape {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError("action contains NaN or Inf; activations must be finite numbers in [0, 1]")
+    if not clip and not ((a >= 0) & (a <= 1)).all():
+        raise ValueError(f"action holds activations outside [0, 1] (from {a.min():.4g} to {a.max():.4g}); "
+                         "activations must be in [0, 1], or make the env with clip_actions=True to have "
+                         "them clipped to the muscles' control range")
     return a
 
 

@@ -18,8 +18,9 @@ NAME = "locomotion_g2p"
 METRICS = ("success", "reward", "energy", "exploration_attempts")
 
 
-def run(cfg) -> list[dict]:
-    members = [(float(k), i) for k in cfg.stiffness for i in range(cfg.runs)]
+def run(cfg, runs, checkpoint=None) -> list[dict]:
+    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``."""
+    members = [(float(k), i) for k in cfg.stiffness for i in runs]
     stiffness = [k for k, _ in members]
     g2p = G2P(cfg.g2p, [run_seed(cfg.seed, i) for _, i in members], progress=cfg.progress, **cfg.model)
     g2p.babble(stiffness)

@@ -13,10 +13,12 @@ from tendon_rl.experiments.common import run_seed
 NAME = "locomotion_ppo"
 
 
-def run(cfg) -> list[dict]:
-    members = [(float(k), i) for k in cfg.stiffness for i in range(cfg.runs)]
+def run(cfg, runs, checkpoint=None) -> list[dict]:
+    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``; training
+    resumes from ``checkpoint`` if there is one there, and saves it there as it goes."""
+    members = [(float(k), i) for k in cfg.stiffness for i in runs]
     ppo = PPO(cfg.ppo, [k for k, _ in members], [run_seed(cfg.seed, i) for _, i in members], **cfg.model)
-    returns = ppo.train(progress=cfg.progress)
+    returns = ppo.train(progress=cfg.progress, checkpoint=checkpoint, checkpoint_every_s=cfg.checkpoint_s)
     rows = []
     for (k, i), episodes in zip(members, returns):
         base = dict(experiment=NAME, condition="", stiffness=k, run=i, task="locomotion", joint="")

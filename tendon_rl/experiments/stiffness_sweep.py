@@ -2,7 +2,7 @@
 
 For each K and each of R Monte Carlo runs (paired across K by seed): babble -> train
 the map (20 epochs) -> a cyclical attempt -> a point-to-point attempt with the same,
-unrefined map. All K x R runs babble in one batched simulation, train as one ensemble
+unrefined map. All K x R runs (of one batch) babble in one batched simulation, train as one ensemble
 and attempt in one batch.
 """
 
@@ -17,9 +17,10 @@ from tendon_rl.experiments.common import curve_rows, p2p_target, rmse_rows, run_
 NAME = "stiffness_sweep"
 
 
-def run(cfg) -> list[dict]:
+def run(cfg, runs, checkpoint=None) -> list[dict]:
+    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``."""
     c = cfg.g2p
-    members = [(float(k), i) for k in cfg.stiffness for i in range(cfg.runs)]
+    members = [(float(k), i) for k in cfg.stiffness for i in runs]
     stiffness = [k for k, _ in members]
     seeds = [run_seed(cfg.seed, i) for _, i in members]
     g2p = G2P(c, seeds, progress=cfg.progress, **cfg.model)
