@@ -54,6 +54,7 @@ import io
 import math
 import os
 import re
+import sys
 import tempfile
 import warnings
 from dataclasses import dataclass, field
@@ -1849,7 +1850,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--title", default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    for p in write_report(read_results(args.results), args.out_dir, title=args.title):
+    try:
+        written = write_report(read_results(args.results), args.out_dir, title=args.title)
+    except (OSError, ValueError) as e:  # a damaged table or an unwritable out: one line, nothing half-written
+        print(f"python -m tendon_rl.report: error: {args.results}: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    for p in written:
         print(p)
 
 

@@ -116,3 +116,14 @@ def test_misspelt_keys_and_wrong_types_are_composition_errors(tmp_path, arg, mes
 def config_of(*overrides):
     with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
         return compose("reproduce_schema", overrides=list(overrides))
+
+
+def test_a_truncated_results_file_is_refused_by_the_report(tmp_path):
+    reproduce(config_of("experiment=stiffness_sweep", "runs=1", "stiffness=[0,7000]", f"out={tmp_path}", *TINY_G2P))
+    text = (tmp_path / "results.csv").read_text()
+    cut = tmp_path / "cut.csv"
+    cut.write_text(text[: text.index("\n", len(text) // 2) + 8])  # stops in the middle of a row
+    p = cli("tendon_rl.report", str(cut), str(tmp_path / "report"))
+    assert p.returncode == 2 and p.stderr.startswith(f"python -m tendon_rl.report: error: {cut}: ")
+    assert "NaN" in p.stderr and "row(s)" in p.stderr
+    assert not (tmp_path / "report").exists() or not any((tmp_path / "report").iterdir())
