@@ -3,6 +3,10 @@
 defaults:
   - train_schema
   - algo: random
+  # A sweep (-m) runs its jobs in parallel, one process per core (hydra.launcher.n_jobs, default
+  # -1: all cores). One option runs them elsewhere: hydra/launcher=ray (a local Ray instance, or a
+  # Ray cluster with hydra.launcher.address=auto) or hydra/launcher=basic (one after another).
+  - override hydra/launcher: joblib
   - _self_
 
 # A run's directory is a function of what it computes (tendon_rl.config.run_id), the same
