@@ -114,3 +114,17 @@ def test_a_damaged_batch_file_is_refused_not_taken_as_complete(tmp_path, damage)
     assert rc == 2 and "runs-00001-00001.csv is not the batch of results that was written" in stderr
     assert "delete it to compute that batch again" in stderr
     assert not (tmp_path / "results.csv").exists()
+
+
+def test_ctrl_c_stops_an_experiment_keeping_its_completed_batches(tmp_path):
+    args = ["experiment=stiffness_sweep", "runs=4", "runs_per_batch=1", "stiffness=[0]", "progress=false",
+            *TINY_G2P, f"out={tmp_path}"]
+    proc = start("tendon_rl.reproduce", *args)
+    wait_for(lambda: any((tmp_path / "batches").glob("*.sha256")), proc)
+    proc.send_signal(signal.SIGINT)
+    rc, _, stderr = finish(proc)
+    assert rc == 130 and "interrupted; the completed batches" in stderr and "Traceback" not in stderr
+    kept = len(list((tmp_path / "batches").glob("*.sha256")))
+    assert not (tmp_path / "results.csv").exists() and not list(tmp_path.rglob("*.tmp"))
+    rc, stdout, _ = finish(start("tendon_rl.reproduce", *args))
+    assert rc == 0 and f"({kept} of 4 batches were complete already)" in stdout
