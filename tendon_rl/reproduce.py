@@ -58,7 +58,8 @@ class ReproduceConfig:
     stiffness: list[float] | None = None  # stiffness values, N/m; None: the published ones
     out: str | None = None  # output directory; None: results/<experiment>
     seed: int = 0  # run i uses seed * 1e6 + i, paired across stiffness
-    runs_per_batch: int = 10  # Monte Carlo runs (each at every stiffness) computed together; no effect on numbers
+    runs_per_batch: int | None = None  # Monte Carlo runs (each at every K) computed together; None: the
+    # experiment's own (25; 50 for locomotion_ppo). No effect on the numbers
     checkpoint_s: float = 60.0  # seconds between checkpoints of a PPO batch
     progress: bool = True  # progress bars
     g2p: G2PConfig = field(default_factory=G2PConfig)
@@ -95,6 +96,8 @@ def resolve(cfg: DictConfig) -> DictConfig:
         raise ConfigError(f"stiffness values must be distinct; got {ks}")
     if cfg.seed < 0:
         raise ConfigError(f"seed must be an integer >= 0; got {cfg.seed}")
+    if cfg.runs_per_batch is None:
+        cfg.runs_per_batch = exp.runs_per_batch
     if isinstance(cfg.runs_per_batch, bool) or cfg.runs_per_batch < 1:
         raise ConfigError(f"runs_per_batch must be an integer >= 1; got {cfg.runs_per_batch!r}")
     if not (math.isfinite(cfg.checkpoint_s) and cfg.checkpoint_s >= 0):

@@ -66,6 +66,8 @@ def test_adaptation_writes_errors_per_attempt_and_condition(tmp_path):
     (["experiment=nope"], "experiment must be one of stiffness_sweep, adaptation"),
     (["model.integrator=rk9"], "model.integrator must be one of"),
     (["g2p.epochs=0"], "g2p.epochs must be an integer >= 1; got 0"),
+    (["runs_per_batch=0"], "runs_per_batch must be an integer >= 1; got 0"),
+    (["checkpoint_s=-1"], "checkpoint_s must be a finite number of seconds >= 0; got -1.0"),
     (["g2p.val_fraction=1.5"], "g2p.val_fraction must be in [0, 1)"),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, overrides, message):

@@ -19,6 +19,10 @@ class Experiment:
     figure: str  # what it reproduces
     stiffness_meaning: str = "the stiffness values swept, N/m"
     stiffness_count: int | None = None  # exactly this many values, if fixed
+    # Monte Carlo runs per batch by default: large enough that a batch's fixed costs (the
+    # Python loops of babbling, training and attempts) stay small, small enough that a
+    # killed experiment loses at most a few minutes. PPO checkpoints within its batch.
+    runs_per_batch: int = 25
 
 
 EXPERIMENTS = {
@@ -32,6 +36,6 @@ EXPERIMENTS = {
         Experiment("locomotion_g2p", "tendon_rl.experiments.locomotion_g2p", 100, PUBLISHED_STIFFNESS,
                    "paper Fig. 5"),
         Experiment("locomotion_ppo", "tendon_rl.experiments.locomotion_ppo", 50, PUBLISHED_STIFFNESS,
-                   "paper Fig. 6"),
+                   "paper Fig. 6", runs_per_batch=50),
     )
 }
