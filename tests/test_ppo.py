@@ -100,3 +100,20 @@ def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
     for p, q in zip(batch.params, alone.params):
         assert torch.equal(p[1], q[0])
     assert not np.allclose(returns[0], returns[2])  # the runs really differ
+
+
+def test_the_collection_policy_is_the_actor_bit_for_bit():
+    """The collector's one-module sampling step draws the same actions and log-probabilities
+    as TorchRL's ProbabilisticActor over the same noise streams."""
+    from torchrl.collectors import Collector
+
+    batches = []
+    for policy in ("actor", "collection_policy"):
+        ppo = PPO(SHORT, [0.0, 5000.0], [0, 1])
+        collector = Collector(ppo.env, getattr(ppo, policy), frames_per_batch=2 * 64, total_frames=2 * 64,
+                              auto_register_policy_transforms=False)
+        with torch.no_grad():
+            batches.append(next(iter(collector)))
+        collector.shutdown()
+    for key in ("loc", "scale", "action", "action_log_prob", ("next", "observation")):
+        assert torch.equal(batches[0][key], batches[1][key]), key

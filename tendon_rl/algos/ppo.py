@@ -22,11 +22,12 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import distributions as D
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import CatTensors, TransformedEnv
+from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
@@ -133,6 +134,32 @@ class StateIndependentScale(nn.Module):
         return loc, std.expand_as(loc)
 
 
+class CollectionPolicy(TensorDictModuleBase):
+    """The actor's sampling step for a collector, in one module: ``observation`` ->
+    ``loc``, ``scale``, ``action``, ``action_log_prob``.
+
+    The same operations as :class:`ProbabilisticActor` over :class:`RunNormal` (so the
+    same numbers, bit for bit: tested), without the per-step dispatch of its tensordict
+    modules, which cost about a tenth of a collection step.
+    """
+
+    in_keys = ["observation"]  # noqa: RUF012
+    out_keys = ["loc", "scale", "action", "action_log_prob"]  # noqa: RUF012
+
+    def __init__(self, mlp: EnsembleMLP, scale: StateIndependentScale, noise: NoiseStream):
+        super().__init__()
+        self.mlp, self.scale, self.noise = mlp, scale, noise
+
+    def forward(self, td: TensorDict) -> TensorDict:
+        loc, scale = self.scale(self.mlp(td.get("observation")))
+        # As ProbabilisticActor: sample when exploring; otherwise (its default, as in a
+        # collector's trial call while it is built) the mean, drawing no noise.
+        action = loc + scale * self.noise(loc.shape) if exploration_type() == ExplorationType.RANDOM else loc
+        log_prob = D.Normal(loc, scale, validate_args=False).log_prob(action).sum(-1)
+        td.update({"loc": loc, "scale": scale, "action": action, "action_log_prob": log_prob})
+        return td
+
+
 def per_run_clip_(params, max_norm: float) -> torch.Tensor:
     """Clip each run's gradient norm (over all its parameters) to ``max_norm``; its norms ``[R]``."""
     grads = [p.grad for p in params if p.grad is not None]
@@ -163,14 +190,15 @@ class PPO:
         n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
         sizes = [n_obs, *cfg.hidden]
         init = self.generators["init"]
+        mlp = EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01)
+        scale = StateIndependentScale(R, n_act, cfg.log_std_init)
         actor_net = TensorDictSequential(
-            TensorDictModule(EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01),
-                             in_keys=["observation"], out_keys=["loc"]),
-            TensorDictModule(StateIndependentScale(R, n_act, cfg.log_std_init), in_keys=["loc"],
-                             out_keys=["loc", "scale"]))
+            TensorDictModule(mlp, in_keys=["observation"], out_keys=["loc"]),
+            TensorDictModule(scale, in_keys=["loc"], out_keys=["loc", "scale"]))
         self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
                                         distribution_kwargs={"noise": self.noise},
                                         return_log_prob=True, spec=env.action_spec)
+        self.collection_policy = CollectionPolicy(mlp, scale, self.noise)  # the actor, sampling
         self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
                                     in_keys=["observation"])
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
@@ -305,7 +333,7 @@ class PPO:
         left = self.updates - first
         collector = None
         if left:
-            collector = Collector(self.env, self.actor, frames_per_batch=R * c.rollout,
+            collector = Collector(self.env, self.collection_policy, frames_per_batch=R * c.rollout,
                                   total_frames=R * c.rollout * left, auto_register_policy_transforms=False)
         if state is not None:
             self._restore(state)  # after the collector: its trial call of the policy drew noise
