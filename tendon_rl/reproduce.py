@@ -38,7 +38,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl.algos.g2p.core import G2PConfig, check_config
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.algos.ppo import PPOConfig
-from tendon_rl.config import ConfigError, ModelConfig, validate_model
+from tendon_rl.config import ConfigError, ModelConfig, one_line_errors, validate_model
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.report import read_results, write_report
 
@@ -224,19 +224,9 @@ def reproduce(cfg: DictConfig) -> pd.DataFrame:
 
 @hydra.main(version_base=None, config_path=None, config_name="reproduce_schema")
 def main(cfg: DictConfig) -> None:
-    try:
+    with one_line_errors("tendon_rl.reproduce", "the completed batches (and a PPO batch's last checkpoint) "
+                         "are kept, and the same command goes on from them", cfg.out):
         reproduce(cfg)
-    except ConfigError as e:
-        print(f"tendon_rl.reproduce: error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        print("tendon_rl.reproduce: interrupted; the completed batches (and a PPO batch's last checkpoint) "
-              "are kept, and the same command goes on from them", file=sys.stderr)
-        raise SystemExit(130) from None
-    except OSError as e:
-        print(f"tendon_rl.reproduce: error: could not write {e.filename or cfg.out}: {e.strerror or e}",
-              file=sys.stderr)
-        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import ConfigError, config_hash, run_id, validate
+from tendon_rl.config import ConfigError, config_hash, one_line_errors, run_id, validate
 
 CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
 # Metrics that measure the machine, not the run: kept apart in the record's "timing",
@@ -111,21 +111,9 @@ OmegaConf.register_new_resolver("tendon_rl.run_id", lambda *, _root_: run_id(_ro
 @hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="train")
 def main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    try:
+    with one_line_errors("tendon_rl.train", f"{run_dir} has no metrics.json, so the same command runs it "
+                         "again (PPO resumes from its last checkpoint)", run_dir):
         record = run(cfg, run_dir)
-    except ConfigError as e:
-        # A bad value is the user's to fix: one line naming it, not a traceback.
-        print(f"tendon_rl.train: error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        print(f"tendon_rl.train: interrupted; {run_dir} has no metrics.json, so the same command "
-              "runs it again (PPO resumes from its last checkpoint)", file=sys.stderr)
-        raise SystemExit(130) from None
-    except OSError as e:
-        # A full disk or a directory gone: say which file; what was written whole stays.
-        print(f"tendon_rl.train: error: could not write {e.filename or run_dir}: {e.strerror or e}",
-              file=sys.stderr)
-        raise SystemExit(1) from None
     print(summary(record, run_dir))
 
 
