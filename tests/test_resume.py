@@ -16,9 +16,15 @@ ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
 TINY_G2P = ["g2p.babbling_samples=1200", "g2p.babbling_discard=200", "g2p.epochs=2", "g2p.attempt_samples=400"]
 
 
+def _as_at_a_terminal():
+    # A shell without job control starts background jobs with SIGINT ignored, and Python
+    # then never turns it into KeyboardInterrupt: give the command the terminal's default.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(module, *args):
     return subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, env=ENV, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=_as_at_a_terminal)
 
 
 def finish(proc, timeout=300):
