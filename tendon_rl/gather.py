@@ -45,6 +45,7 @@ import yaml
 
 from tendon_rl import report as rp
 from tendon_rl.config import NOT_IDENTITY
+from tendon_rl.files import write_atomic
 
 #: The columns of results.csv, as ``tendon_rl.reproduce`` writes them.
 COLUMNS = list(rp.REQUIRED_COLUMNS)
@@ -308,7 +309,7 @@ def write_report(df: pd.DataFrame, runs: Sequence[Run], incomplete: Sequence[tup
     """``summary.csv``, the figures and ``report.md`` (last) into ``out``; returns their paths."""
     summary = rp.summarize(df, n_boot=n_boot, level=level, seed=seed)
     written = [out / "summary.csv"]
-    rp._atomic_write_bytes(written[0], summary.to_csv(index=False).encode())
+    write_atomic(written[0], summary.to_csv(index=False).encode())
     figs = _figures(df, summary, out)
     written += figs
     ends = _curve_ends(df)
@@ -361,7 +362,7 @@ def write_report(df: pd.DataFrame, runs: Sequence[Run], incomplete: Sequence[tup
         lines += ["No figure: no numeric metric.", ""]
     text = "\n".join(lines)
     report = out / "report.md"
-    rp._atomic_write_bytes(report, text.encode("utf-8"))
+    write_atomic(report, text.encode("utf-8"))
     return written + [report]
 
 
@@ -396,7 +397,7 @@ def gather(root: str | os.PathLike, out: str | os.PathLike | None = None) -> Gat
     path = out / "results.csv"
     buf = io.StringIO()
     df.to_csv(buf, index=False)
-    rp._atomic_write_bytes(path, buf.getvalue().encode())
+    write_atomic(path, buf.getvalue().encode())
     return Gathered([path] + write_report(df, runs, incomplete, root, out, duplicates), runs, incomplete, duplicates)
 
 

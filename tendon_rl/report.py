@@ -55,7 +55,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -64,6 +63,8 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import pandas as pd
+
+from tendon_rl.files import write_atomic
 
 # --------------------------------------------------------------------------------------
 # Table layout
@@ -1234,31 +1235,13 @@ def _md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]
 # Figures
 # --------------------------------------------------------------------------------------
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file next to ``path``, then ``os.replace`` it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def _save_fig(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
     plt.close(fig)
-    _atomic_write_bytes(path, buf.getvalue())
+    write_atomic(path, buf.getvalue())
     return path
 
 
@@ -1801,7 +1784,7 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
         tables.append(("ppo.csv", ppo))
     for name, table in tables:
         path = out_dir / name
-        _atomic_write_bytes(path, table.to_csv(index=False).encode())
+        write_atomic(path, table.to_csv(index=False).encode())
         written.append(path)
     written += figs
 
@@ -1838,7 +1821,7 @@ def write_report(results: pd.DataFrame, out_dir: str | os.PathLike, title: str |
     if re.search(r"\b(nan|inf)\b", text, flags=re.IGNORECASE):  # a bug: inputs are validated
         raise RuntimeError("the report would contain NaN/inf; this is a bug in tendon_rl.report")
     report = out_dir / "report.md"
-    _atomic_write_bytes(report, text.encode("utf-8"))
+    write_atomic(report, text.encode("utf-8"))
     return written + [report]
 
 

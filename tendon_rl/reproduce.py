@@ -40,6 +40,7 @@ from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.algos.ppo import PPOConfig
 from tendon_rl.config import ConfigError, ModelConfig, one_line_errors, validate_model
 from tendon_rl.experiments import EXPERIMENTS
+from tendon_rl.files import write_atomic
 from tendon_rl.report import read_results, write_report
 
 COLUMNS = ["experiment", "condition", "stiffness", "run", "task", "step", "joint", "metric", "value"]
@@ -143,18 +144,8 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
     except OSError as e:
         raise ConfigError(f"out={out} is not a writable directory: {e.strerror or e}") from None
     if not manifest.exists():
-        _atomic(manifest, lambda p: p.write_text(json.dumps(
-            {"experiment": cfg.experiment, "identity": identity(cfg),
-             "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2)))
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        write_atomic(manifest, json.dumps({"experiment": cfg.experiment, "identity": identity(cfg),
+                                           "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2))
 
 
 def batches(cfg: DictConfig) -> list[range]:
@@ -168,9 +159,9 @@ def _batch_name(runs: range) -> str:
 
 def write_batch(path: Path, rows: pd.DataFrame) -> None:
     """Write a batch's rows, then their digest: a batch is complete when both are there and agree."""
-    _atomic(path, lambda p: rows.to_csv(p, index=False))
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    _atomic(path.with_suffix(".sha256"), lambda p: p.write_text(digest + "\n"))
+    text = rows.to_csv(index=False)
+    write_atomic(path, text)
+    write_atomic(path.with_suffix(".sha256"), hashlib.sha256(text.encode()).hexdigest() + "\n")
 
 
 def read_batch(path: Path) -> pd.DataFrame | None:
@@ -214,7 +205,7 @@ def reproduce(cfg: DictConfig) -> pd.DataFrame:
         parts.append(read_batch(path))  # as a resumed sweep will read it: one path for both
     # One order whatever the batching, so that results.csv is the same file.
     results = pd.concat(parts, ignore_index=True).sort_values(["condition", "stiffness", "run"], kind="stable")
-    _atomic(out / "results.csv", lambda p: results.to_csv(p, index=False))
+    write_atomic(out / "results.csv", results.to_csv(index=False))
     write_report(results.reset_index(drop=True), out, title=f"{exp.name}: {exp.figure}")
     skipped = f" ({done} of {len(plan)} batches were complete already)" if done else ""
     print(f"{exp.name}: {cfg.runs} runs x {len(cfg.stiffness)} stiffness values in "

@@ -11,7 +11,6 @@ sweeps: ``python -m tendon_rl.train -m stiffness=0,7000 seed=0,1``.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
 from tendon_rl.config import ConfigError, config_hash, one_line_errors, run_id, validate
+from tendon_rl.files import write_atomic
 
 CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
 # Metrics that measure the machine, not the run: kept apart in the record's "timing",
@@ -29,19 +29,9 @@ CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
 TIMING = ("steps_per_second", "frames_per_second")
 
 
-def write_text(path: Path, text: str) -> None:
-    """Write ``text`` atomically: the file is complete or absent, never half-written."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def write_json(path: Path, data) -> None:
     """Write JSON atomically (no NaN: a value that is not a number is an error)."""
-    write_text(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
+    write_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 def completed(run_dir: Path, digest: str) -> dict | None:
@@ -77,7 +67,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         return record
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
-        write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+        write_atomic(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
     except OSError as e:
         raise ConfigError(f"the run directory {run_dir} is not writable: {e.strerror or e}") from None
     start = time.perf_counter()

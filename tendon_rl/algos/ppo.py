@@ -12,7 +12,6 @@ stream, and Adam is elementwise, so each run learns exactly as it would alone.
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field, is_dataclass
@@ -36,6 +35,7 @@ from tqdm import tqdm
 from tendon_rl import seeding
 from tendon_rl.algos.ensemble import EnsembleMLP
 from tendon_rl.config import ConfigError
+from tendon_rl.files import atomic_path
 
 CHECKPOINT_FORMAT = "tendon_rl.ppo/1"
 
@@ -291,12 +291,8 @@ class PPO:
 
     def save(self, path: Path, update: int) -> None:
         """Write the checkpoint after ``update`` updates atomically: whole or not there."""
-        tmp = path.with_name(f".{path.name}.tmp")
-        try:
+        with atomic_path(path) as tmp:
             torch.save(self.state_dict(update), tmp)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
 
     def load(self, path: Path) -> dict:
         """The checkpoint at ``path``, checked to be this batch's; :class:`CheckpointError` if not."""
