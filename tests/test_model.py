@@ -51,7 +51,7 @@ def test_joints(air):
 @pytest.mark.parametrize("variant, joints, z, frictionloss", [
     ("air", ["hip", "knee"], 0.10, [30, 30]),
     ("walk", ["rootx", "hip", "knee"], -0.05, [10, 30, 30]),
-    ("gantry", ["rootx", "rootz", "hip", "knee"], -0.20, [5, 5, 3, 3]),
+    ("gantry", ["rootx", "rootz", "hip", "knee"], -0.20, [10, 5, 3, 3]),
 ])
 def test_variants(variant, joints, z, frictionloss):
     m = make_model(variant)

@@ -29,13 +29,14 @@ class Variant:
     chassis_joints: tuple[str, ...]
     joint_frictionloss: float
     rootx_frictionloss: float
+    rootz_frictionloss: float
     total_mass: float | None  # None: the masses as specified
 
 
 _VARIANTS = {
-    "air": Variant(0.10, (), 30.0, 0.0, None),
-    "walk": Variant(-0.05, ("rootx",), 30.0, 10.0, None),
-    "gantry": Variant(-0.20, ("rootx", "rootz"), 3.0, 5.0, GANTRY_TOTAL_MASS),
+    "air": Variant(0.10, (), 30.0, 0.0, 0.0, None),
+    "walk": Variant(-0.05, ("rootx",), 30.0, 10.0, 0.0, None),
+    "gantry": Variant(-0.20, ("rootx", "rootz"), 3.0, 10.0, 5.0, GANTRY_TOTAL_MASS),
 }
 
 
@@ -98,7 +99,7 @@ def model_xml(
         # The vertical spring-damper of the PPO body; rest at rootz = 0.
         chassis_joints += (
             '<joint name="rootz" type="slide" axis="0 0 1" springdamper="0.01 10" '
-            f'frictionloss="{v.rootx_frictionloss}" limited="false"/>\n'
+            f'frictionloss="{v.rootz_frictionloss}" limited="false"/>\n'
         )
     # Scale every mass (explicit masses and densities) so the total is the
     # variant's; inertias follow from the scaled masses.
