@@ -10,9 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,30 +17,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from tendon_rl.envs.model import INTEGRATORS, check_stiffness
+from tendon_rl.errors import ConfigError
 from tendon_rl.envs.tasks import TASKS
-
-
-class ConfigError(ValueError):
-    """A config value that is not allowed; the message names the field."""
-
-
-@contextmanager
-def one_line_errors(prog: str, interrupted: str, target) -> Iterator[None]:
-    """What a command does when its work fails: one line on stderr and an exit code, not
-    a traceback. A bad value (exit 2), Ctrl-C (``interrupted`` says what is kept; 130), a
-    file that could not be written, such as on a full disk (1; ``target`` if the error
-    names no file)."""
-    try:
-        yield
-    except ConfigError as e:
-        print(f"{prog}: error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted; {interrupted}", file=sys.stderr)
-        raise SystemExit(130) from None
-    except OSError as e:
-        print(f"{prog}: error: could not write {e.filename or target}: {e.strerror or e}", file=sys.stderr)
-        raise SystemExit(1) from None
 
 
 @dataclass

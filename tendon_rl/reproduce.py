@@ -38,7 +38,8 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl.algos.g2p.core import G2PConfig, check_config
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.algos.ppo import PPOConfig
-from tendon_rl.config import ConfigError, ModelConfig, one_line_errors, validate_model
+from tendon_rl.config import ModelConfig, validate_model
+from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.files import write_atomic
 from tendon_rl.report import read_results, write_report

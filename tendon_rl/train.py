@@ -20,7 +20,8 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import ConfigError, config_hash, one_line_errors, run_id, validate
+from tendon_rl.config import config_hash, run_id, validate
+from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.files import write_atomic
 
 CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")

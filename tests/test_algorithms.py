@@ -12,7 +12,7 @@ import textwrap
 import pytest
 
 from tendon_rl import algos
-from tendon_rl.config import ConfigError
+from tendon_rl.errors import ConfigError
 from tendon_rl.train import run
 
 from helpers import cli, config  # noqa: E402

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from hydra import compose, initialize_config_dir
 
-from tendon_rl.config import ConfigError
+from tendon_rl.errors import ConfigError
 from tendon_rl.reproduce import reproduce
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -7,7 +7,8 @@ import yaml
 from omegaconf import OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import ConfigError, validate
+from tendon_rl.config import validate
+from tendon_rl.errors import ConfigError
 from tendon_rl.train import run
 
 from helpers import cli, config  # noqa: E402

@@ -34,7 +34,7 @@ from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.ensemble import EnsembleMLP
-from tendon_rl.config import ConfigError
+from tendon_rl.errors import ConfigError
 from tendon_rl.files import atomic_path
 
 CHECKPOINT_FORMAT = "tendon_rl.ppo/1"

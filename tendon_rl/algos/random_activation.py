@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from tendon_rl.algos.g2p.babbling import P_JUMP, babbling_policy
 from tendon_rl.algos.registry import register
-from tendon_rl.config import ConfigError
+from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import get_task
 

@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.registry import register
-from tendon_rl.config import ConfigError
+from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env
 
 # Observation entries the policy sees: the chassis and joints where the body has a

@@ -24,7 +24,7 @@ from tendon_rl import targets, tracking  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P, G2PConfig, check_config  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.algos.registry import register  # noqa: E402
-from tendon_rl.config import ConfigError  # noqa: E402
+from tendon_rl.errors import ConfigError  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
 from tendon_rl.experiments.common import JOINT_NAMES, p2p_target  # noqa: E402
 

@@ -19,6 +19,7 @@ from tendon_rl import seeding, targets
 from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector, ReplayPolicy
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs.tasks import PHYSICS_DT
+from tendon_rl.errors import ConfigError
 
 
 @dataclass
@@ -43,7 +44,6 @@ class G2PConfig:
 
 def check_config(c) -> None:
     """Raise ``ConfigError`` naming the first G2P option (``prefix.field``) that is not allowed."""
-    from tendon_rl.config import ConfigError
 
     def at_least(name, low):
         v = getattr(c, name)
