@@ -20,6 +20,15 @@ SEARCH = 4  # G2P locomotion feature search
 POLICY = 5  # RL policies (PPO, SAC)
 
 
+def run_seed(seed: int, run: int) -> int:
+    """Seed of Monte Carlo run ``run`` of an experiment seeded ``seed``.
+
+    Run i has the same seed at every stiffness (paired runs), and
+    ``python -m tendon_rl.train ... seed=run_seed(0, i)`` repeats it alone.
+    """
+    return seed * 1_000_000 + run
+
+
 def generators(seed: int | Sequence[int], n: int, stream: int) -> list[np.random.Generator]:
     """``n`` independent numpy generators for ``stream``.
 

@@ -7,6 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from tendon_rl import seeding
+
+JOINT_NAMES = ("hip", "knee")  # the columns of every target and joint trace
 CYCLICAL_FREQUENCY = 0.7  # Hz: 21 cycles in 30 s
 
 
@@ -27,6 +30,12 @@ def point_to_point(rng, n_levels: int = 10, hold: int = 300) -> np.ndarray:
     hip = rng.uniform(-np.pi / 3, np.pi / 3, size=n_levels)
     knee = rng.uniform(-np.pi / 2, 0.0, size=n_levels)
     return np.repeat(np.stack([hip, knee], axis=1), hold, axis=0)
+
+
+def p2p_target(seed: int, n_samples: int, levels: int, salt: int = 0) -> np.ndarray:
+    """The point-to-point target of a G2P run seeded ``seed`` (``salt`` tells apart several per run)."""
+    rng = np.random.default_rng([seed, seeding.TARGETS, salt])
+    return point_to_point(rng, n_levels=levels, hold=n_samples // levels)
 
 
 def kinematics(angles: np.ndarray, dt: float = 0.01) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 
 from tendon_rl.algos.g2p.core import G2P
 from tendon_rl.algos.g2p.locomotion import search
-from tendon_rl.experiments.common import run_seed
+from tendon_rl.seeding import run_seed
 
 NAME = "locomotion_g2p"
 METRICS = ("success", "reward", "energy", "exploration_attempts")

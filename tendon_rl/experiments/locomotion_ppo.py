@@ -8,7 +8,7 @@ batched simulation, ensembles of per-run networks (:class:`~tendon_rl.algos.ppo.
 from __future__ import annotations
 
 from tendon_rl.algos.ppo import PPO
-from tendon_rl.experiments.common import run_seed
+from tendon_rl.seeding import run_seed
 
 NAME = "locomotion_ppo"
 

@@ -12,7 +12,9 @@ import numpy as np
 
 from tendon_rl import targets
 from tendon_rl.algos.g2p.core import G2P
-from tendon_rl.experiments.common import curve_rows, p2p_target, rmse_rows, run_seed
+from tendon_rl.experiments.common import curve_rows, rmse_rows
+from tendon_rl.seeding import run_seed
+from tendon_rl.targets import p2p_target
 
 NAME = "stiffness_sweep"
 

@@ -26,7 +26,7 @@ from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kin
 from tendon_rl.algos.registry import register  # noqa: E402
 from tendon_rl.errors import ConfigError  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
-from tendon_rl.experiments.common import JOINT_NAMES, p2p_target  # noqa: E402
+from tendon_rl.targets import JOINT_NAMES, p2p_target  # noqa: E402
 
 IN_AIR_TASKS = ("babble", "cyclical", "p2p")
 TASKS = (*IN_AIR_TASKS, "walk")
