@@ -4,18 +4,29 @@ One builder serves the three variants (``air``, ``walk``, ``gantry``); stiffness
 tendon damping, integrator and timestep are parameters of it, never copies of a
 file. Stiffness is also a runtime parameter: ``model.tendon_stiffness[:] = K`` gives
 the same trajectories as building with ``stiffness=K`` (tested).
+
+The elastic element of each tendon is one of :data:`SPRINGS`: the paper's linear
+``two_way`` spring (it pushes when the tendon is shorter than its rest length), or a
+``tension_only`` one, slack below the rest length (MuJoCo's ``springlength`` dead band
+from 0 to L0), optionally stiffening as f = K·x + b·x² + c·x³ (MuJoCo's polynomial
+tendon stiffness, x = L − L0 > 0). Every kind keeps the spec's straight-leg rest
+lengths.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
 
 VARIANTS = ("air", "walk", "gantry")
 INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4", "discrete")
 TENDONS = ("T0", "T1", "T2")
+# Elastic element of a tendon: the paper's linear spring, or one that is slack when short.
+SPRINGS = ("two_way", "tension_only")
 JOINTS = ("hip", "knee")
 # Stiffness values of the published sweep, N/m.
 PUBLISHED_STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
@@ -66,6 +77,36 @@ def check_stiffness(stiffness, name: str = "stiffness") -> float:
     return k
 
 
+def check_tendon_stiffness(stiffness, name: str = "stiffness") -> tuple[float, float, float]:
+    """K of the three tendons (T0, T1, T2), N/m: one finite number >= 0 for all three, or three."""
+    if np.ndim(stiffness) == 0:
+        k = check_stiffness(stiffness, name)
+        return k, k, k
+    if len(stiffness) != len(TENDONS):
+        raise ValueError(f"{name} must be a number or three numbers (T0, T1, T2), each finite and >= 0 (N/m); "
+                         f"got {len(stiffness)} values")
+    return tuple(check_stiffness(v, name) for v in stiffness)
+
+
+def check_stiffness_poly(poly, name: str = "stiffness_poly") -> tuple[float, float] | None:
+    """The quadratic and cubic terms [b, c] of a tension-only spring (N/m², N/m³), or None."""
+    if poly is None:
+        return None
+    message = f"{name} must be two finite numbers >= 0 [b, c] (N/m², N/m³)"
+    if np.ndim(poly) != 1 or len(poly) != 2:
+        raise ValueError(f"{message}; got {poly!r}")
+    terms = []
+    for v in poly:
+        try:
+            t = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{message}; got {poly!r}") from None
+        if not math.isfinite(t) or t < 0:
+            raise ValueError(f"{message}; got {poly!r}")
+        terms.append(t)
+    return tuple(terms)
+
+
 def _positive(name: str, value) -> float:
     v = float(value)
     if not math.isfinite(v) or v <= 0:
@@ -75,16 +116,23 @@ def _positive(name: str, value) -> float:
 
 def model_xml(
     variant: str = "air",
-    stiffness: float = 0.0,
+    stiffness=0.0,
     *,
+    spring: str = "two_way",
+    stiffness_poly=None,
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
 ) -> str:
     """MJCF text of the leg. See :func:`make_model` for the parameters."""
     check_choice("variant", variant, VARIANTS)
+    check_choice("spring", spring, SPRINGS)
     check_choice("integrator", integrator, INTEGRATORS)
-    k = check_stiffness(stiffness)
+    ks = check_tendon_stiffness(stiffness)
+    poly = check_stiffness_poly(stiffness_poly)
+    if poly is not None and spring != "tension_only":
+        # A two-way b·x² term would pull the same way on both sides of the rest length.
+        raise ValueError("stiffness_poly needs spring=tension_only (the polynomial acts only when stretched)")
     b = check_stiffness(tendon_damping, "tendon_damping")
     dt = _positive("timestep", timestep)
     v = _VARIANTS[variant]
@@ -106,8 +154,15 @@ def model_xml(
     scale = v.total_mass / _leg_mass() if v.total_mass else 1.0
 
     def tendon(name: str, path: str) -> str:
+        i = TENDONS.index(name)
+        k = ks[i]
+        if spring == "two_way":  # exactly the published model's attributes
+            elastic = f'stiffness="{k!r}"'
+        else:
+            b2, c3 = poly or (0.0, 0.0)
+            elastic = f'stiffness="{k!r} {b2!r} {c3!r}" springlength="0 {rest_lengths(variant)[i]!r}"'
         return (
-            f'<spatial name="{name}" stiffness="{k!r}" damping="{b!r}" width="0.01">\n'
+            f'<spatial name="{name}" {elastic} damping="{b!r}" width="0.01">\n'
             f"{path}</spatial>\n"
         )
 
@@ -155,10 +210,20 @@ def model_xml(
 """
 
 
+@functools.cache
+def rest_lengths(variant: str = "air") -> tuple[float, float, float]:
+    """The springs' rest lengths (T0, T1, T2), m: the tendon lengths at the straight leg,
+    as MuJoCo compiles them for the published spring (variants differ in the last bit)."""
+    m = mujoco.MjModel.from_xml_string(model_xml(variant))
+    return tuple(float(v) for v in m.tendon_lengthspring[:, 1])
+
+
 def make_model(
     variant: str = "air",
-    stiffness: float = 0.0,
+    stiffness=0.0,
     *,
+    spring: str = "two_way",
+    stiffness_poly=None,
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
@@ -169,12 +234,17 @@ def make_model(
       variant: ``air`` (chassis fixed, the foot never reaches the floor), ``walk``
         (chassis slides along x) or ``gantry`` (slides along x and, on a
         spring-damper, along z; 14 kg in all).
-      stiffness: the parallel elastic element K of all three tendons, N/m.
+      stiffness: the parallel elastic element K, N/m: one number for all three
+        tendons, or three (T0, T1, T2).
+      spring: ``two_way`` (the paper's linear spring, pushing when shorter than the
+        rest length) or ``tension_only`` (slack below the rest length).
+      stiffness_poly: ``[b, c]``, the quadratic and cubic terms of a ``tension_only``
+        spring: f = K·x + b·x² + c·x³ for a stretch x = L − L0 > 0.
       tendon_damping: the parallel damper of each tendon, N·s/m.
       integrator: MuJoCo integrator; the published runs used ``Euler``.
         ``discrete`` stays stable at very high K.
       timestep: physics timestep, s.
     """
-    xml = model_xml(variant, stiffness, tendon_damping=tendon_damping,
-                    integrator=integrator, timestep=timestep)
+    xml = model_xml(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
+                    tendon_damping=tendon_damping, integrator=integrator, timestep=timestep)
     return mujoco.MjModel.from_xml_string(xml)
