@@ -6,7 +6,7 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from tendon_rl.algos.g2p.babbling import babbling_signal
+from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl import targets
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import TASKS

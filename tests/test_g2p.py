@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from tendon_rl import seeding, targets
-from tendon_rl.algos.g2p.babbling import BabblingCollector, babbling_signal
+from tendon_rl.algos.babbling import BabblingCollector, babbling_signal
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.algos.g2p.inverse_map import InverseMapLoss, InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import make_model

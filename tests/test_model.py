@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mujoco import batch as mjbatch
 
-from tendon_rl.algos.g2p.babbling import babbling_signal
+from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS, make_model
 
 

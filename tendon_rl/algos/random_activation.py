@@ -1,6 +1,6 @@
 """``algo=random``: babble random activations on a task, and measure what happens.
 
-The policy is :func:`~tendon_rl.algos.g2p.babbling.babbling_policy` (each simulation
+The policy is :func:`~tendon_rl.algos.babbling.babbling_policy` (each simulation
 replays its own babbling signal from the start of every episode); a TorchRL
 ``Collector`` drives it on the batched env. A baseline for any task, and the quickest check that a
 task, a stiffness and the machinery work.
@@ -18,7 +18,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import StepCounter, TransformedEnv
 from tqdm import tqdm
 
-from tendon_rl.algos.g2p.babbling import P_JUMP, babbling_policy
+from tendon_rl.algos.babbling import P_JUMP, babbling_policy
 from tendon_rl.algos.registry import register
 from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env

@@ -16,7 +16,7 @@ from tensordict import TensorDict
 from tqdm import tqdm
 
 from tendon_rl import seeding, targets
-from tendon_rl.algos.g2p.babbling import P_JUMP, BabblingCollector, ReplayPolicy
+from tendon_rl.algos.babbling import P_JUMP, BabblingCollector, ReplayPolicy
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs.tasks import PHYSICS_DT
 from tendon_rl.errors import ConfigError

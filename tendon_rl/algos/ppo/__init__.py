@@ -1,0 +1,16 @@
+"""PPO from TorchRL parts, for a batch of independent runs trained at once.
+
+- :mod:`.policy`: per-run noise, the per-run Gaussian and its scale, the collector's sampling step;
+- :mod:`.trainer`: the batched trainer :class:`PPO`;
+- :mod:`.checkpoint`: its checkpoints (resumed bit for bit);
+- :mod:`.config` and :mod:`.algo`: its options, ``algo=ppo``'s run and its registration.
+"""
+
+from tendon_rl.algos.ppo.algo import evaluate, run
+from tendon_rl.algos.ppo.checkpoint import CheckpointError
+from tendon_rl.algos.ppo.config import PPOConfig
+from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
+from tendon_rl.algos.ppo.trainer import OBSERVATION, PPO, per_run_clip_
+
+__all__ = ["OBSERVATION", "PPO", "CheckpointError", "CollectionPolicy", "NoiseStream", "PPOConfig", "RunNormal",
+           "StateIndependentScale", "evaluate", "per_run_clip_", "run"]

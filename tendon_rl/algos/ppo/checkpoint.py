@@ -1,0 +1,73 @@
+"""A PPO batch's checkpoint: everything a resumed training needs, whole or not there.
+
+A checkpoint names what it belongs to (config, seeds, stiffness): one of another
+training, or one that does not load, is refused with :class:`CheckpointError`, never
+half-used.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from tendon_rl.errors import ConfigError
+from tendon_rl.files import atomic_path
+
+FORMAT = "tendon_rl.ppo/1"
+
+
+class CheckpointError(ConfigError):
+    """A checkpoint that cannot be resumed; the message names the file and what to do."""
+
+
+def identity(ppo) -> dict:
+    """What a checkpoint must match to be resumed by ``ppo``."""
+    cfg = asdict(ppo.cfg) if is_dataclass(ppo.cfg) else OmegaConf.to_container(ppo.cfg, resolve=True)
+    return {"config": cfg, "seeds": [int(s) for s in ppo.seeds], "stiffness": ppo.env.base_env.stiffness.tolist()}
+
+
+def state_dict(ppo, update: int) -> dict:
+    """Everything a resumed run needs, after ``update`` updates."""
+    return {"format": FORMAT, "identity": identity(ppo), "update": update,
+            "actor": ppo.actor.state_dict(), "critic": ppo.critic.state_dict(),
+            "optimizer": ppo.optimizer.state_dict(), "noise": ppo.noise.state_dict(),
+            "shuffle": [g.get_state() for g in ppo.generators["shuffle"]],
+            "env": ppo.env.base_env.get_state(), "episodes": ppo.episodes, "running": ppo._running.copy()}
+
+
+def save(ppo, path: Path, update: int) -> None:
+    """Write the checkpoint after ``update`` updates atomically: whole or not there."""
+    with atomic_path(path) as tmp:
+        torch.save(state_dict(ppo, update), tmp)
+
+
+def load(ppo, path: Path) -> dict:
+    """The checkpoint at ``path``, checked to be ``ppo``'s; :class:`CheckpointError` if not."""
+    try:
+        state = torch.load(path, weights_only=False)
+        if not isinstance(state, dict) or state.get("format") != FORMAT:
+            raise ValueError("not a tendon_rl PPO checkpoint")
+    except Exception as e:  # truncated, corrupted or foreign: never half-used
+        raise CheckpointError(f"{path} is not a readable checkpoint ({type(e).__name__}: {e}); "
+                              "delete it to start this training over") from None
+    if state["identity"] != identity(ppo):
+        raise CheckpointError(f"{path} is the checkpoint of another training (config, seeds or stiffness "
+                              "differ); delete it or choose another output directory")
+    return state
+
+
+def restore(ppo, state: dict) -> None:
+    """Set ``ppo``'s networks, Adam, random streams and returns so far from ``state``
+    (the simulations' state, ``state["env"]``, is the caller's: see :meth:`PPO.train`)."""
+    ppo.actor.load_state_dict(state["actor"])
+    ppo.critic.load_state_dict(state["critic"])
+    ppo.optimizer.load_state_dict(state["optimizer"])
+    ppo.noise.load_state_dict(state["noise"])
+    for g, st in zip(ppo.generators["shuffle"], state["shuffle"]):
+        g.set_state(st)
+    ppo.episodes = [list(e) for e in state["episodes"]]
+    ppo._running = np.array(state["running"])

@@ -1,0 +1,197 @@
+"""PPO's batched trainer: many independent runs learn at once, each as it would alone.
+
+A run is (stiffness, seed) with one environment, as in the published agent. All runs
+step in one batched simulation; their actors and critics are ensembles (one member per
+run, :class:`~tendon_rl.algos.ensemble.EnsembleMLP`); TorchRL's ``Collector``,
+``GAE`` and ``ClipPPOLoss`` do the work. Nothing mixes runs: every loss term is summed
+over runs (each run's mean, as alone), advantages are normalised per run, gradient
+norms clipped per run, minibatches shuffled and actions sampled from each run's own
+stream, and Adam is elementwise, so each run learns exactly as it would alone.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.envs import CatTensors, TransformedEnv
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+from tqdm import tqdm
+
+from tendon_rl import seeding
+from tendon_rl.algos.ensemble import EnsembleMLP
+from tendon_rl.algos.ppo import checkpoint as checkpoint_
+from tendon_rl.algos.ppo.config import PPOConfig
+from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
+
+# The published agent's observation: qpos and qvel of the gantry body, in that order.
+OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
+
+
+def per_run_clip_(params, max_norm: float) -> torch.Tensor:
+    """Clip each run's gradient norm (over all its parameters) to ``max_norm``; its norms ``[R]``."""
+    grads = [p.grad for p in params if p.grad is not None]
+    norms = torch.sqrt(sum(g.pow(2).reshape(g.shape[0], -1).sum(1) for g in grads))
+    factor = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(factor.reshape(-1, *[1] * (g.dim() - 1)))
+    return norms
+
+
+class PPO:
+    """PPO for runs at ``stiffness`` (one per run) with ``seeds`` (one per run)."""
+
+    def __init__(self, cfg: PPOConfig, stiffness, seeds, **model_options):
+        from tendon_rl.envs import make_env
+
+        self.cfg, self.seeds = cfg, list(seeds)
+        R = self.runs = len(self.seeds)
+        rngs = seeding.generators(self.seeds, R, seeding.POLICY)
+        self.generators = {k: [seeding.torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
+        self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
+        # The Gaussian policy's actions are clipped to the muscles' range on their way
+        # to the simulation, as in the published agent (its log-probabilities are not).
+        env = make_env("locomotion", stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
+                       **model_options)
+        self.control_dt = env.control_dt
+        self.env = TransformedEnv(env, CatTensors(list(OBSERVATION), "observation", del_keys=False, sort=False))
+        n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+        sizes = [n_obs, *cfg.hidden]
+        init = self.generators["init"]
+        mlp = EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01)
+        scale = StateIndependentScale(R, n_act, cfg.log_std_init)
+        actor_net = TensorDictSequential(
+            TensorDictModule(mlp, in_keys=["observation"], out_keys=["loc"]),
+            TensorDictModule(scale, in_keys=["loc"], out_keys=["loc", "scale"]))
+        self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
+                                        distribution_kwargs={"noise": self.noise},
+                                        return_log_prob=True, spec=env.action_spec)
+        self.collection_policy = CollectionPolicy(mlp, scale, self.noise)  # the actor, sampling
+        self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
+                                    in_keys=["observation"])
+        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
+        # Per-sample terms (reduction "none"): each run's mean, summed over runs, so every
+        # run's gradient is exactly what it would be alone. Value loss as baselines:
+        # value_coef * 0.5 * max((v - R)^2, (v_clipped - R)^2).
+        self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy,
+                                critic_coeff=cfg.value_coef * 0.5, loss_critic_type="l2", clip_value=True,
+                                normalize_advantage=False, reduction="none")
+        self.params = list(self.actor.parameters()) + list(self.critic.parameters())
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.adam_eps)
+        self.updates = math.ceil(cfg.total_steps / cfg.rollout)
+        self.episodes: list[list[float]] = [[] for _ in range(R)]  # returns of finished episodes
+        self._running = np.zeros(R)
+
+    def _anneal(self, update: int) -> None:
+        frac = 1.0 - update / self.updates if self.cfg.anneal else 1.0
+        for group in self.optimizer.param_groups:
+            group["lr"] = self.cfg.lr * frac
+        self.loss.clip_epsilon.fill_(self.cfg.clip * frac)
+
+    def _record_episodes(self, batch: TensorDict) -> None:
+        reward = batch["next", "reward"][..., 0].numpy().astype(np.float64)
+        done = batch["next", "done"][..., 0].numpy()
+        for t in range(reward.shape[1]):
+            self._running += reward[:, t]
+            for r in np.flatnonzero(done[:, t]):
+                self.episodes[r].append(float(self._running[r]))
+                self._running[r] = 0.0
+
+    def update(self, batch: TensorDict, update: int) -> dict[str, float]:
+        """One PPO update of every run on its rollout ``[R, rollout]``."""
+        c, R = self.cfg, self.runs
+        self._anneal(update)
+        with torch.no_grad():
+            self.gae(batch)
+        n = batch.shape[1]
+        rows = torch.arange(R)[:, None]
+        logs = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "grad_norm": 0.0}
+        steps = 0
+        for _ in range(c.epochs):
+            order = torch.stack([torch.randperm(n, generator=g) for g in self.generators["shuffle"]])
+            for start in range(0, n, c.minibatch):
+                mb = batch[rows, order[:, start:start + c.minibatch]]
+                adv = mb["advantage"]
+                mb["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
+                out = self.loss(mb)
+                terms = {k: out[k].reshape(R, -1).mean(1) for k in ("loss_objective", "loss_critic", "loss_entropy")}
+                total = sum(t.sum() for t in terms.values())
+                self.optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                norms = per_run_clip_(self.params, c.max_grad_norm)
+                self.optimizer.step()
+                for k, t in terms.items():
+                    logs[k] += float(t.detach().mean())
+                logs["grad_norm"] += float(norms.mean())
+                steps += 1
+        return {f"train/{k}": v / steps for k, v in logs.items()}
+
+    def train(self, progress: bool = True, log=None, checkpoint: Path | None = None,
+              checkpoint_every_s: float = 60.0) -> list[list[float]]:
+        """Train every run for ``total_steps``; episode returns per run.
+
+        With ``checkpoint``, the whole state (networks, Adam, every random stream, the
+        simulations mid-episode, the returns so far) is saved there atomically every
+        ``checkpoint_every_s`` seconds and at the end, and a checkpoint found there is
+        resumed: a run interrupted and resumed is bit for bit the run uninterrupted.
+        """
+        # Tiny tensors and MuJoCo's own threads: torch's intra-op threads would only
+        # spin against the simulation (measured: tanh of 45 x 64 values took 7 ms).
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            return self._train(progress, log, checkpoint, checkpoint_every_s)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _train(self, progress, log, checkpoint, every_s):
+        c, R = self.cfg, self.runs
+        state = checkpoint_.load(self, checkpoint) if checkpoint is not None and Path(checkpoint).exists() else None
+        first = 0 if state is None else state["update"]
+        if state is not None:
+            print(f"PPO: resuming {checkpoint} after update {first} of {self.updates}", file=sys.stderr)
+        if state is not None:
+            self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
+        left = self.updates - first
+        collector = None
+        if left:
+            collector = Collector(self.env, self.collection_policy, frames_per_batch=R * c.rollout,
+                                  total_frames=R * c.rollout * left, auto_register_policy_transforms=False)
+        if state is not None:
+            checkpoint_.restore(self, state)  # after the collector: its trial call of the policy drew noise
+        batches = iter(collector) if collector is not None else iter(())
+        start = saved = time.perf_counter()
+        with tqdm(total=self.updates, initial=first, desc=f"PPO ({R} runs)", unit="update",
+                  disable=not progress, leave=False) as bar:
+            for update in range(first, self.updates):
+                t0 = time.perf_counter()
+                with torch.no_grad():
+                    batch = next(batches)
+                t1 = time.perf_counter()
+                self._record_episodes(batch)
+                logs = self.update(batch, update)
+                logs |= {"time/collect": t1 - t0, "time/update": time.perf_counter() - t1,
+                         "time/fps": R * c.rollout * (update + 1 - first) / (time.perf_counter() - start)}
+                if log is not None:
+                    log(update, logs)
+                bar.update(1)
+                done = [e[-1] for e in self.episodes if e]
+                if done:
+                    bar.set_postfix(displacement=f"{0.01 * np.mean(done):.2f}")
+                if checkpoint is not None and time.perf_counter() - saved >= every_s:
+                    checkpoint_.save(self, Path(checkpoint), update + 1)
+                    saved = time.perf_counter()
+        if collector is not None:
+            collector.shutdown()
+        if checkpoint is not None and (state is None or left):
+            checkpoint_.save(self, Path(checkpoint), self.updates)
+        return self.episodes
