@@ -67,6 +67,53 @@ def test_variants(variant, joints, z, frictionloss):
         assert m.qpos_spring[1] == 0.0 and not m.jnt_limited[rootz]
 
 
+# Every joint of every variant, as the model spec's tables give it (written out here
+# from the spec, not read from the code): damping N*s/m or N*m*s/rad, frictionloss N or
+# N*m, armature, spring stiffness N/m and spring rest position, limited or not. The
+# rootz spring-damper (timeconst 0.01, dampratio 10) compiles to the spec's stiffness
+# 1112.18 and damping 2224.37.
+HIP = dict(damping=1.0, armature=0.0, stiffness=0.0, springref=0.0, limited=True)
+SPEC_JOINTS = {
+    "air": {"hip": HIP | {"frictionloss": 30.0}, "knee": HIP | {"frictionloss": 30.0}},
+    "walk": {"rootx": dict(damping=50.0, frictionloss=10.0, armature=0.0, stiffness=0.0, springref=0.0,
+                           limited=False),
+             "hip": HIP | {"frictionloss": 30.0}, "knee": HIP | {"frictionloss": 30.0}},
+    "gantry": {"rootx": dict(damping=50.0, frictionloss=10.0, armature=0.0, stiffness=0.0, springref=0.0,
+                             limited=False),
+               "rootz": dict(damping=2224.37, frictionloss=5.0, armature=0.0, stiffness=1112.18, springref=0.0,
+                             limited=False),
+               "hip": HIP | {"frictionloss": 3.0}, "knee": HIP | {"frictionloss": 3.0}},
+}
+
+
+@pytest.mark.parametrize("variant", list(SPEC_JOINTS))
+def test_every_joint_matches_the_spec_table(variant):
+    m = make_model(variant)
+    spec = SPEC_JOINTS[variant]
+    assert [m.joint(i).name for i in range(m.njnt)] == list(spec)  # the spec's qpos order
+    for name, want in spec.items():
+        j = m.joint(name)
+        dof, adr = m.jnt_dofadr[j.id], m.jnt_qposadr[j.id]
+        got = dict(damping=m.dof_damping[dof], frictionloss=m.dof_frictionloss[dof], armature=m.dof_armature[dof],
+                   stiffness=m.jnt_stiffness[j.id], springref=m.qpos_spring[adr], limited=bool(m.jnt_limited[j.id]))
+        for field, value in want.items():
+            assert got[field] == pytest.approx(value, abs=0.01), f"{variant}.{name}.{field}"
+    # The same facts as forces: at a random pose and velocity, the joints' passive spring
+    # force is -k (q - q_spring) and their damper force -b qdot (tendons have K = 0 here).
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    d.qpos[:] = rng.uniform(-0.5, 0.5, m.nq)
+    d.qvel[:] = rng.uniform(-1.0, 1.0, m.nv)
+    mujoco.mj_forward(m, d)
+    k = np.array([w["stiffness"] for w in spec.values()])
+    b = np.array([w["damping"] for w in spec.values()])
+    np.testing.assert_allclose(d.qfrc_spring, -k * d.qpos, rtol=1e-5, atol=1e-9)
+    # Tendon dampers (100 N*s/m) add J^T b_t J qdot on top of the joints' own.
+    J = np.stack([(tendon_state(m, mujoco.MjData(m), d.qpos + e)[0] - tendon_state(m, mujoco.MjData(m), d.qpos - e)[0])
+                  / 2e-6 for e in 1e-6 * np.eye(m.nq)], axis=1)
+    np.testing.assert_allclose(d.qfrc_damper, -b * d.qvel - J.T @ (100.0 * (J @ d.qvel)), rtol=1e-4, atol=1e-3)
+
+
 def test_options(air):
     assert air.opt.timestep == 0.01
     assert air.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
