@@ -37,7 +37,10 @@ def test_check_env_specs(task, n):
 ])
 def test_named_observations(task, keys):
     env = make_env(task, num_envs=2)
-    assert set(env.observation_spec.keys()) == keys | {"diverged"}
+    assert set(env.observation_spec.keys()) == keys
+    # diverged is done-side, bool like done/terminated/truncated
+    assert set(env.done_spec.keys()) == {"done", "terminated", "truncated", "diverged"}
+    assert all(env.done_spec[k].dtype == torch.bool for k in env.done_spec.keys())
     td = env.rollout(5)
     assert td["next", "tendon_length"].shape == (2, 5, 3)
 
@@ -176,3 +179,16 @@ def test_out_of_range_actions_are_clipped_to_the_control_range_when_asked():
     ta = run(a, np.full((20, 1, 3), 1.7))
     tb = run(b, np.full((20, 1, 3), 1.0))
     torch.testing.assert_close(ta["joint_pos"], tb["joint_pos"], rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("shape", [(2, 4), (2, 2), (2,), (2, 1, 3)])
+def test_wrong_shape_action_is_a_value_error_naming_the_expected_shape(shape):
+    env = make_env("babble", num_envs=2)
+    td = env.reset()
+    before = env.sim.bind("qpos").copy()
+    td["action"] = torch.full(shape, 0.5)
+    want = r"action must have shape \(2, 3\): one activation per muscle \(T0, T1, T2\) for each of 2 simulations; " \
+        + "got shape " + str(shape).replace("(", r"\(").replace(")", r"\)")
+    with pytest.raises(ValueError, match=want):
+        env.step(td)
+    np.testing.assert_array_equal(env.sim.bind("qpos"), before)

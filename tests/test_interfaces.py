@@ -89,10 +89,10 @@ def test_gym_check_env(task):
     # Rendering needs a GL backend; the tests run with MUJOCO_GL=disable.
     check_env(env.unwrapped, skip_render_check=True)
     space = env.observation_space
-    assert list(space.spaces) == OBS_KEYS[task] + ["diverged"]
+    # Divergence is not an observation (info["diverged"]): every entry is a float32 Box.
+    assert list(space.spaces) == OBS_KEYS[task]
     for k in OBS_KEYS[task]:
         assert isinstance(space[k], gymnasium.spaces.Box) and space[k].dtype == np.float32
-    assert isinstance(space["diverged"], gymnasium.spaces.MultiBinary)
     assert env.action_space == gymnasium.spaces.Box(0.0, 1.0, (3,), np.float32)
     obs, info = env.reset(seed=0)
     assert info == {"diverged": False}
@@ -212,7 +212,7 @@ def test_gym_divergence_terminates():
     env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.full(3, 0.5, np.float32))
     assert terminated and not truncated and info == {"diverged": True, "action_clipped": False}
-    assert reward == 0.0 and obs["diverged"].tolist() == [1]
+    assert reward == 0.0 and "diverged" not in obs and env.unwrapped.physics.diverged
     assert obs in env.observation_space
 
 
@@ -237,7 +237,7 @@ class _LegConformance(test_utils.EnvironmentTestMixin):
         env = self.environment
         # the declared spec, before any reset, is that of the observations
         spec = env.observation_spec()
-        self.assertEqual(list(spec), OBS_KEYS[self.task] + ["diverged"])
+        self.assertEqual(list(spec), OBS_KEYS[self.task])
         step = self.reset_environment()
         self.assertEqual(list(step.observation), list(spec))
         n = 0
@@ -281,7 +281,8 @@ def test_torchrl_dmcontrol_wrapper():
     for k in OBS_KEYS["cyclical"]:
         assert td["next", k].dtype == torch.float32 and td["next", k].shape[0] == 20
         assert k in td.keys()
-    assert td["next", "diverged"].dtype == torch.bool and not td["next", "diverged"].any()
+    # dm_control keeps divergence in physics.diverged, not among the observations.
+    assert "diverged" not in td["next"].keys() and not env.base_env._env.physics.diverged
     assert td["next", "reward"].dtype == torch.float32
     assert not td["next", "done"].any()
 
@@ -353,3 +354,55 @@ def test_same_locomotion_trajectory_dm_control_and_gym():
     for k in OBS_KEYS["locomotion"]:
         np.testing.assert_array_equal(gym_obs[k], dm_obs[k].astype(np.float32), err_msg=k)
     np.testing.assert_array_equal(gym_rew, dm_rew)
+
+
+def test_sb3_vecnormalize_with_its_defaults_normalises_every_entry():
+    """stable-baselines3's VecNormalize takes the Dict of Boxes as it is; its running
+    statistics are those of the raw observations, and it returns (x - mean) / std clipped."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = VecNormalize(DummyVecEnv([lambda: gymnasium.make(GYM_IDS["locomotion"], stiffness=5000)] * 2))
+    venv.seed(0)
+    raw = [venv.reset() and venv.get_original_obs()]
+    for a in _actions(30).reshape(15, 2, 3):
+        obs, reward, done, infos = venv.step(a)
+        raw.append(venv.get_original_obs())
+        assert not done.any() and all(info["diverged"] is False for info in infos)
+    assert set(obs) == set(OBS_KEYS["locomotion"])
+    for k in OBS_KEYS["locomotion"]:
+        seen = np.concatenate([r[k] for r in raw]).astype(np.float64)
+        # VecNormalize's RunningMeanStd starts from one pseudo-count at mean 0, var 1.
+        n = len(seen) + 1e-4
+        mean = seen.sum(0) / n
+        var = (seen.var(0) * len(seen) + 1e-4 + (seen.mean(0) ** 2) * len(seen) * 1e-4 / n) / n
+        np.testing.assert_allclose(venv.obs_rms[k].mean, mean, rtol=1e-6, atol=1e-9, err_msg=k)
+        np.testing.assert_allclose(venv.obs_rms[k].var, var, rtol=1e-5, atol=1e-9, err_msg=k)
+        expect = np.clip((raw[-1][k] - venv.obs_rms[k].mean) / np.sqrt(venv.obs_rms[k].var + venv.epsilon), -10, 10)
+        np.testing.assert_allclose(obs[k], expect, rtol=1e-5, atol=1e-6, err_msg=k)
+        assert np.abs(obs[k]).max() < 10  # not everything clipped: a real normalisation
+
+
+@pytest.mark.parametrize("bad", [np.full(4, 0.5), np.full((1, 3), 0.5), np.full(2, 0.5), np.float64(0.5)])
+def test_wrong_shape_action_is_a_value_error_in_gym_and_dm_control(bad):
+    msg = r"action must have shape \(3,\): one activation per muscle \(T0, T1, T2\); got shape " + \
+        str(np.shape(bad)).replace("(", r"\(").replace(")", r"\)")
+    env = gymnasium.make(GYM_IDS["cyclical"], stiffness=7000)
+    env.reset(seed=0)
+    before = env.unwrapped.physics.data.qpos.copy()
+    with pytest.raises(ValueError, match=msg):
+        env.step(bad.astype(np.float32))
+    np.testing.assert_array_equal(env.unwrapped.physics.data.qpos, before)
+    dm = domain.load("cyclical", stiffness=7000, random=0)
+    dm.reset()
+    with pytest.raises(ValueError, match=msg):
+        dm.step(bad)
+    assert dm.step(np.full(3, 0.5)).mid()  # and it steps on
+
+
+def test_dm_control_divergence_ends_the_episode_with_discount_0():
+    env = domain.load("babble", stiffness=1e6, random=0)
+    env.reset()
+    step = env.step(np.full(3, 0.5))
+    assert step.last() and step.discount == 0.0 and step.reward == 0.0
+    assert env.physics.diverged and "diverged" not in step.observation
+    assert env.reset().first() and not env.physics.diverged

@@ -4,8 +4,9 @@
     td = env.rollout(1000)
 
 Stiffness is a scalar or one value per simulation, so one batch can hold a whole
-sweep. Observations are named entries (see :func:`tendon_rl.envs.tasks.observation_shapes`)
-plus ``diverged``: a simulation that diverges ends its episode (``terminated``) with
+sweep. Observations are named entries (see :func:`tendon_rl.envs.tasks.observation_shapes`).
+``diverged`` (torch.bool) is a done-side entry, next to ``done``, ``terminated`` and
+``truncated``: a simulation that diverges ends its episode (``terminated``) with
 ``diverged`` set, while the others go on.
 """
 
@@ -96,14 +97,14 @@ class TendonLegEnv(EnvBase):
         self._obs_keys = list(shapes)
         self._obs_sizes = [s[0] for s in shapes.values()]
         self.observation_spec = Composite(
-            {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()}
-            | {"diverged": Binary(n=1, shape=(n, 1), dtype=torch.bool)},
+            {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()},
             shape=(n,),
         )
         self.action_spec = Bounded(low=0.0, high=1.0, shape=(n, self.model.nu), dtype=torch.float32)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(
-            {k: Binary(n=1, shape=(n, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")},
+            {k: Binary(n=1, shape=(n, 1), dtype=torch.bool)
+             for k in ("done", "terminated", "truncated", "diverged")},
             shape=(n,),
         )
 
@@ -226,6 +227,8 @@ class TendonLegEnv(EnvBase):
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get("action")
+        if action.shape != self.action_spec.shape:
+            T.check_action(action.detach().cpu().numpy(), shape=tuple(self.action_spec.shape))  # raises
         if not (torch.isfinite(action).all() if self.clip_actions else ((action >= 0) & (action <= 1)).all()):
             T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions)  # raises, naming the problem
         s, chassis = self._state, self.layout.chassis

@@ -36,7 +36,9 @@ class Physics(dm_mujoco.Physics):
     """The leg's physics, with named accessors.
 
     A step whose MuJoCo warnings rise (a diverging simulation; MuJoCo then resets the
-    state) does not raise: it sets :attr:`diverged`, and the task ends the episode.
+    state) does not raise: it sets :attr:`diverged`, and the task ends the episode
+    (discount 0). Divergence is not an observation: normalisers and flat observations
+    see only real-valued entries.
     """
 
     diverged = False
@@ -119,7 +121,7 @@ class LegTask(base.Task):
         self._step = 0
 
     def before_step(self, action, physics: Physics):
-        a = T.check_action(action)
+        a = T.check_action(action, shape=(physics.model.nu,))
         self._x_before = physics.chassis_x()
         super().before_step(a, physics)
 
@@ -137,7 +139,6 @@ class LegTask(base.Task):
         obs = collections.OrderedDict(
             (k, specs.Array(shape, np.float64, name=k))
             for k, shape in T.observation_shapes(physics.layout, self.spec).items())
-        obs["diverged"] = specs.Array((1,), bool, name="diverged")
         return obs
 
     def _target_at(self, step: int) -> np.ndarray:
@@ -147,7 +148,6 @@ class LegTask(base.Task):
         obs = collections.OrderedDict(physics.observe())
         if self._target is not None:
             obs["target"] = self._target_at(self._step)
-        obs["diverged"] = np.array([physics.diverged])
         return obs
 
     def get_reward(self, physics: Physics) -> float:

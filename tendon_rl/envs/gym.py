@@ -7,8 +7,10 @@
 
 :class:`TendonLegGymEnv` steps :func:`tendon_rl.envs.domain.load`'s environment, so a
 task means here exactly what it means there (same physics, reset, observation,
-reward and episode length). Observations are the domain's named entries as float32,
-plus ``diverged`` (0/1). ``terminated`` is an episode ended by divergence,
+reward and episode length). Observations are the domain's named entries, each a float32
+``Box`` (so that normalisers such as stable-baselines3's ``VecNormalize`` take them).
+``info["diverged"]`` says whether the simulation diverged; ``terminated`` is an episode
+ended by divergence,
 ``truncated`` one ended by the task's time limit (the dm_control env ends it: no
 gymnasium ``TimeLimit`` is added on top).
 
@@ -76,13 +78,10 @@ class TendonLegGymEnv(gymnasium.Env):
         self._episode_over = True  # step() before the first reset() is an error
 
         spec = self._env.observation_spec()
-        entries = {
-            k: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float32)
-            for k, s in spec.items() if k != "diverged"
-        }
-        entries["diverged"] = spaces.MultiBinary(1)
         # in the domain's order (not sorted), the order the observations come in
-        self.observation_space = spaces.Dict(entries, sort_keys=False)
+        self.observation_space = spaces.Dict(
+            {k: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float32) for k, s in spec.items()},
+            sort_keys=False)
         a = self._env.action_spec()
         self.action_space = spaces.Box(a.minimum.astype(np.float32), a.maximum.astype(np.float32),
                                        shape=a.shape, dtype=np.float32)
@@ -100,9 +99,7 @@ class TendonLegGymEnv(gymnasium.Env):
 
     # gymnasium API -------------------------------------------------------------
     def _observation(self, observation: dict) -> dict[str, np.ndarray]:
-        obs = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items() if k != "diverged"}
-        obs["diverged"] = np.asarray(observation["diverged"], dtype=np.int8).reshape(1)
-        return obs
+        return {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -117,10 +114,10 @@ class TendonLegGymEnv(gymnasium.Env):
         if self._episode_over:
             raise gymnasium.error.ResetNeeded(
                 "the episode is over (or never started): call reset() before step()")
-        # The task checks the action (NaN/Inf -> ValueError) before touching the state.
+        # The task checks the action (shape, NaN/Inf -> ValueError) before touching the state.
         time_step = self._env.step(np.asarray(action))
         obs = self._observation(time_step.observation)
-        diverged = bool(obs["diverged"][0])
+        diverged = bool(self.physics.diverged)
         # A diverged episode ends with discount 0 (terminated); one that reached the
         # time limit ends with discount 1 (truncated).
         terminated = diverged or (time_step.last() and time_step.discount == 0.0)

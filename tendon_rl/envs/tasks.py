@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.envs.model import JOINTS, check_choice
+from tendon_rl.envs.model import JOINTS, TENDONS, check_choice
 
 # Physics timestep of the published runs: 100 Hz.
 PHYSICS_DT = 0.01
@@ -163,13 +163,19 @@ def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, n
     return qpos, qvel
 
 
-def check_action(action: np.ndarray, n_actuators: int = 3, clip: bool = True) -> np.ndarray:
-    """Actions as float64 ``[N, 3]``; NaN or Inf is an error, and so is a value outside
-    [0, 1] unless ``clip`` (then MuJoCo clips it to the muscles' control range, as the
-    published runs did: ``ctrllimited``)."""
+def check_action(action, shape: tuple[int, ...] | None = None, clip: bool = True) -> np.ndarray:
+    """Actions as float64 of ``shape`` (one activation per muscle T0, T1, T2 in the last
+    axis; any leading axes when ``shape`` is None). A wrong shape, NaN or Inf is an error,
+    and so is a value outside [0, 1] unless ``clip`` (then MuJoCo clips it to the muscles'
+    control range, as the published runs did: ``ctrllimited``)."""
     a = np.asarray(action, dtype=np.float64)
-    if a.shape[-1] != n_actuators:
-        raise ValueError(f"action must have {n_actuators} muscle activations in its last axis; got shape {a.shape}")
+    if shape is not None and a.shape != tuple(shape):
+        per_sim = f" for each of {shape[0]} simulations" if len(shape) > 1 else ""
+        raise ValueError(f"action must have shape {tuple(shape)}: one activation per muscle (T0, T1, T2)"
+                         f"{per_sim}; got shape {a.shape}")
+    if shape is None and (a.ndim == 0 or a.shape[-1] != len(TENDONS)):
+        raise ValueError(f"action must have {len(TENDONS)} muscle activations (T0, T1, T2) in its last axis; "
+                         f"got shape {a.shape}")
     if not np.isfinite(a).all():
         raise ValueError("action contains NaN or Inf; activations must be finite numbers in [0, 1]")
     if not clip and not ((a >= 0) & (a <= 1)).all():
