@@ -107,6 +107,27 @@ def check_stiffness_poly(poly, name: str = "stiffness_poly") -> tuple[float, flo
     return tuple(terms)
 
 
+def check_series_stiffness(value, name: str = "series_stiffness") -> tuple[float, float, float] | None:
+    """Stiffness of the series-elastic tendons (T0, T1, T2), N/m: None (inelastic, the
+    paper's), one finite number > 0 for all three, or three."""
+    if value is None:
+        return None
+    message = f"{name} must be None (inelastic) or a finite number > 0 (N/m), or three of them (T0, T1, T2)"
+    values = [value] if np.ndim(value) == 0 else list(value)
+    if len(values) not in (1, len(TENDONS)):
+        raise ValueError(f"{message}; got {len(values)} values")
+    out = []
+    for v in values:
+        try:
+            k = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{message}; got {value!r}") from None
+        if not math.isfinite(k) or k <= 0:
+            raise ValueError(f"{message}; got {value!r}")
+        out.append(k)
+    return tuple(out * 3) if len(out) == 1 else tuple(out)
+
+
 def _positive(name: str, value) -> float:
     v = float(value)
     if not math.isfinite(v) or v <= 0:
@@ -120,6 +141,7 @@ def model_xml(
     *,
     spring: str = "two_way",
     stiffness_poly=None,
+    series_stiffness=None,
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
@@ -133,6 +155,7 @@ def model_xml(
     if poly is not None and spring != "tension_only":
         # A two-way b·x² term would pull the same way on both sides of the rest length.
         raise ValueError("stiffness_poly needs spring=tension_only (the polynomial acts only when stretched)")
+    series = check_series_stiffness(series_stiffness)
     b = check_stiffness(tendon_damping, "tendon_damping")
     dt = _positive("timestep", timestep)
     v = _VARIANTS[variant]
@@ -153,29 +176,35 @@ def model_xml(
     # variant's; inertias follow from the scaled masses.
     scale = v.total_mass / _leg_mass() if v.total_mass else 1.0
 
-    def tendon(name: str, path: str) -> str:
-        i = TENDONS.index(name)
-        k = ks[i]
-        if spring == "two_way":  # exactly the published model's attributes
-            elastic = f'stiffness="{k!r}"'
-        else:
-            b2, c3 = poly or (0.0, 0.0)
-            elastic = f'stiffness="{k!r} {b2!r} {c3!r}" springlength="0 {rest_lengths(variant)[i]!r}"'
-        return (
-            f'<spatial name="{name}" {elastic} damping="{b!r}" width="0.01">\n'
-            f"{path}</spatial>\n"
-        )
+    def tendon(name: str, origin: str, path: str, attributes: str) -> str:
+        return (f'<spatial name="{name}" {attributes}width="0.01">\n'
+                f'{origin}{_PATHS[path]}\n</spatial>\n')
 
-    tendons = (
-        tendon("T0", '<site site="M0"/><geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_3"/>'
-               '<geom geom="knee_pulley" sidesite="J1_1"/><site site="L1_1"/>\n')
-        + tendon("T1", '<site site="M1"/><geom geom="hip_pulley" sidesite="J0_1"/><site site="L0_1"/>\n')
-        + tendon("T2", '<site site="M2"/><geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_2"/>'
-                 '<geom geom="knee_pulley" sidesite="J1_0"/><site site="L1_0"/>\n')
-    )
+    def elastic(i: int) -> str:
+        if spring == "two_way":  # exactly the published model's attributes
+            return f'stiffness="{ks[i]!r}" damping="{b!r}" '
+        b2, c3 = poly or (0.0, 0.0)
+        return (f'stiffness="{ks[i]!r} {b2!r} {c3!r}" springlength="0 {rest_lengths(variant)[i]!r}" '
+                f'damping="{b!r}" ')
+
+    # The parallel spring and damper span the chassis-to-bone path in every kind.
+    tendons = "".join(tendon(t, f'<site site="M{i}"/>', t, elastic(i)) for i, t in enumerate(TENDONS))
+    series_bodies, muscle_tendons, lengthranges = "", list(TENDONS), [""] * len(TENDONS)
+    if series is not None:
+        inelastic = _inelastic(variant)
+        lead = [series_lead(k) for k in series]
+        series_bodies = "".join(_series_body(t, f"M{i}", inelastic.series_axes[i], series[i], lead[i])
+                                for i, t in enumerate(TENDONS))
+        muscle_tendons = [f"muscle_{t}" for t in TENDONS]
+        tendons += "".join(tendon(f"muscle_{t}", f'<site site="series_{t}"/><site site="M{i}"/>', t, "")
+                           for i, t in enumerate(TENDONS))
+        # The muscles keep the inelastic leg's length normalisation (MuJoCo would
+        # otherwise recompute it by simulating the leg with its sliders): shifted by the lead.
+        lengthranges = [f' lengthrange="{lo + d!r} {hi + d!r}"'
+                        for (lo, hi), d in zip(inelastic.muscle_lengthranges, lead)]
     muscles = "".join(
-        f'<muscle name="{t}" tendon="{t}" ctrllimited="true" ctrlrange="0 1" force="6000"/>\n'
-        for t in TENDONS
+        f'<muscle name="{t}" tendon="{mt}" ctrllimited="true" ctrlrange="0 1" force="6000"{lr}/>\n'
+        for t, mt, lr in zip(TENDONS, muscle_tendons, lengthranges)
     )
     return f"""<mujoco model="tendon_leg_{variant}">
 <compiler angle="radian"/>
@@ -200,7 +229,7 @@ def model_xml(
 <site name="L1_0" pos="-0.05 0 -0.1"/><site name="L1_1" pos="0.05 0 -0.1"/>
 </body>
 </body>
-</body>
+{series_bodies}</body>
 </worldbody>
 <tendon>
 {tendons}</tendon>
@@ -210,12 +239,73 @@ def model_xml(
 """
 
 
+# Each tendon's path after its origin site on the chassis.
+_PATHS = {
+    "T0": '<geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_3"/><geom geom="knee_pulley" sidesite="J1_1"/>'
+          '<site site="L1_1"/>',
+    "T1": '<geom geom="hip_pulley" sidesite="J0_1"/><site site="L0_1"/>',
+    "T2": '<geom geom="hip_pulley" sidesite="J0_0"/><site site="L0_2"/><geom geom="knee_pulley" sidesite="J1_0"/>'
+          '<site site="L1_0"/>',
+}
+_ORIGINS = {"M0": (0.4, 0.0, 1.8), "M1": (-0.4, 0.0, 1.5), "M2": (0.4, 0.0, 1.5)}  # chassis frame
+# The slider carrying a series-elastic tendon: light and gravity-compensated, with a
+# damper that keeps the muscle's force-velocity term (explicit in every MuJoCo
+# integrator) from chattering on it (see README, "Series-elastic tendons").
+SERIES_MASS = 0.01  # kg
+SERIES_DAMPING = 300.0  # N·s/m
+# The largest tension a muscle can pull with, N: force x (fvmax + fpmax).
+_MAX_TENSION = 6000.0 * (1.2 + 1.3)
+
+
+def series_lead(k: float) -> float:
+    """Length of the lead segment from the slider to the muscle's origin site at zero
+    stretch, m: longer than any stretch the muscle can cause, so the slider never
+    reaches the origin."""
+    return 0.2 + 1.5 * _MAX_TENSION / k
+
+
+def _series_body(tendon: str, origin: str, axis, k: float, lead: float) -> str:
+    """The muscle's end on a slider, ``lead`` metres behind its origin site on the chassis
+    along the tendon's first segment; the muscle's tendon runs slider → origin → the
+    published path, so a slider displacement s (the series tendon's stretch, held by the
+    spring k) shortens the muscle by exactly s at every pose."""
+    pos = " ".join(repr(float(o - lead * a)) for o, a in zip(_ORIGINS[origin], axis))
+    ax = " ".join(repr(float(a)) for a in axis)
+    i = SERIES_MASS * 1e-4
+    return (f'<body name="series_{tendon}" pos="{pos}" gravcomp="1">\n'
+            f'<joint name="series_{tendon}" type="slide" axis="{ax}" stiffness="{k!r}" '
+            f'damping="{SERIES_DAMPING!r}" limited="false"/>\n'
+            f'<inertial pos="0 0 0" mass="{SERIES_MASS!r}" diaginertia="{i!r} {i!r} {i!r}"/>\n'
+            f'<site name="series_{tendon}"/>\n</body>\n')
+
+
+@dataclass(frozen=True)
+class _Inelastic:
+    rest_lengths: tuple[float, float, float]
+    muscle_lengthranges: tuple[tuple[float, float], ...]
+    # unit, chassis frame: the first segment (origin → hip pulley) at qpos0, the sliders' axes
+    series_axes: tuple[tuple[float, float, float], ...]
+
+
 @functools.cache
+def _inelastic(variant: str) -> _Inelastic:
+    """What the published (inelastic, two-way) leg compiles to, for the other kinds."""
+    m = mujoco.MjModel.from_xml_string(model_xml(variant))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)  # qpos0 is a pose where every tendon wraps its hip pulley
+    points = d.wrap_xpos.reshape(-1, 3)
+    axes = []
+    for t in range(m.ntendon):
+        u = points[d.ten_wrapadr[t] + 1] - points[d.ten_wrapadr[t]]
+        axes.append(tuple(float(v) for v in u / np.linalg.norm(u)))
+    return _Inelastic(tuple(float(v) for v in m.tendon_lengthspring[:, 1]),
+                      tuple((float(lo), float(hi)) for lo, hi in m.actuator_lengthrange), tuple(axes))
+
+
 def rest_lengths(variant: str = "air") -> tuple[float, float, float]:
     """The springs' rest lengths (T0, T1, T2), m: the tendon lengths at the straight leg,
     as MuJoCo compiles them for the published spring (variants differ in the last bit)."""
-    m = mujoco.MjModel.from_xml_string(model_xml(variant))
-    return tuple(float(v) for v in m.tendon_lengthspring[:, 1])
+    return _inelastic(variant).rest_lengths
 
 
 def make_model(
@@ -224,6 +314,7 @@ def make_model(
     *,
     spring: str = "two_way",
     stiffness_poly=None,
+    series_stiffness=None,
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
@@ -240,11 +331,16 @@ def make_model(
         rest length) or ``tension_only`` (slack below the rest length).
       stiffness_poly: ``[b, c]``, the quadratic and cubic terms of a ``tension_only``
         spring: f = K·x + b·x² + c·x³ for a stretch x = L − L0 > 0.
+      series_stiffness: None (the paper's inelastic tendons) or k, N/m (one or three):
+        a compliant tendon in series between each muscle and the bone, on a slider
+        whose displacement (``qpos[-3:]``) is its stretch. Use ``integrator="discrete"``
+        at 100 Hz (README, "Series-elastic tendons").
       tendon_damping: the parallel damper of each tendon, N·s/m.
       integrator: MuJoCo integrator; the published runs used ``Euler``.
         ``discrete`` stays stable at very high K.
       timestep: physics timestep, s.
     """
     xml = model_xml(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
-                    tendon_damping=tendon_damping, integrator=integrator, timestep=timestep)
+                    series_stiffness=series_stiffness, tendon_damping=tendon_damping,
+                    integrator=integrator, timestep=timestep)
     return mujoco.MjModel.from_xml_string(xml)
