@@ -5,7 +5,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendon_rl.algos.g2p.babbling import babbling_signal
+from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import TENDONS, make_model, series_lead
 
 

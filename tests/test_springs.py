@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from tendon_rl.algos.g2p.babbling import babbling_signal
+from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import make_model, model_xml
 
 SPEC_REST = [2.12713, 1.23408, 1.65515]  # the straight-leg lengths of the model spec, m

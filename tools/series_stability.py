@@ -14,7 +14,7 @@ import sys
 import mujoco
 import numpy as np
 
-from tendon_rl.algos.g2p.babbling import babbling_signal
+from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import make_model
 
 K = float(sys.argv[1]) if len(sys.argv) > 1 else 4000.0
