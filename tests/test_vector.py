@@ -56,8 +56,8 @@ def test_make_vec_gives_one_batched_vector_env_with_the_single_envs_spaces():
     assert "diverged" not in envs.single_observation_space.spaces  # it is in infos
     np.testing.assert_array_equal(envs.unwrapped.stiffness, [0, 1, 2, 3])
     # One mujoco.batch holds the four simulations, with its per-simulation stiffness.
-    assert envs.unwrapped._core.sim.nbatch == 4
-    np.testing.assert_array_equal(envs.unwrapped._core.sim.bind("tendon_stiffness")[:, 0], [0, 1, 2, 3])
+    assert envs.unwrapped._core.sim.nsim == 4
+    np.testing.assert_array_equal(envs.unwrapped._core.sim.expanded("tendon_stiffness")[:, 0], [0, 1, 2, 3])
     # A number is every sub-environment's stiffness; the vector entry point is the default.
     envs = gymnasium.make_vec(LOCO, num_envs=3, stiffness=7000)
     assert isinstance(envs.unwrapped, TendonLegVectorEnv)
