@@ -10,8 +10,13 @@ task on the ``air`` body, K = 5000 N/m), random activations every step:
 
 Both run in this process, in adjacent pairs, several times; each pair gives a ratio
 env / raw, and the median ratio is reported (these machines are noisy: a pair shares
-whatever load the machine had then). Prints one line per N and, last,
-``ratio@256: X``.
+whatever load the machine had then). Prints one line per N.
+
+Then the gymnasium vector env at N = 64, the same way in pairs: ``gymnasium.make_vec``
+with ``vectorization_mode="vector_entry_point"`` (tendon_rl.envs.vector: one
+``mujoco.batch``) against ``vectorization_mode="sync"`` (gymnasium's SyncVectorEnv of 64
+single envs), each stepped with the same random activations; prints
+``vector/sync@64: X`` (the target is >= 3) and, last, ``ratio@256: X``.
 
     python tools/bench_env.py [--repeats 5] [--samples 40000]
 """
@@ -24,13 +29,16 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
+import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from mujoco import batch as mjbatch  # noqa: E402
 
 from tendon_rl.envs import make_env, make_model  # noqa: E402
+from tendon_rl.envs.gym import ENV_IDS  # noqa: E402
 
 TASK, VARIANT, K = "babble", "air", 5000.0
+GYM_ID = next(i for i, t in ENV_IDS.items() if t == TASK)
 
 
 def env_rate(n: int, steps: int) -> float:
@@ -55,6 +63,20 @@ def raw_rate(n: int, steps: int, nthread: int) -> float:
     return n * steps / (time.perf_counter() - t)
 
 
+def gym_vector_rate(mode: str, n: int, steps: int) -> float:
+    envs = gymnasium.make_vec(GYM_ID, num_envs=n, vectorization_mode=mode, stiffness=K)
+    envs.reset(seed=0)
+    actions = np.random.default_rng(0).random((steps + 10, n, 3), dtype=np.float32)
+    for a in actions[:10]:
+        envs.step(a)
+    t = time.perf_counter()
+    for a in actions[10:]:
+        envs.step(a)
+    rate = n * steps / (time.perf_counter() - t)
+    envs.close()
+    return rate
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
@@ -72,6 +94,14 @@ def main() -> None:
         ratio[n] = float(np.median(pairs[:, 0] / pairs[:, 1]))
         print(f"N={n:4d}  env {env:10.0f} steps/s   raw {raw:10.0f} steps/s   "
               f"ratio {ratio[n]:.3f} (pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
+    n = 64
+    steps = max(100, args.samples // n)
+    pairs = np.array([(gym_vector_rate("vector_entry_point", n, steps), gym_vector_rate("sync", n, steps))
+                      for _ in range(args.repeats)])
+    fast, sync = np.median(pairs, axis=0)
+    print(f"gymnasium N={n}: vector_entry_point {fast:10.0f} steps/s   sync {sync:10.0f} steps/s   "
+          f"(pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
+    print(f"vector/sync@{n}: {np.median(pairs[:, 0] / pairs[:, 1]):.3f}")
     print(f"ratio@256: {ratio[256]:.3f}")
 
 
