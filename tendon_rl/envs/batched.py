@@ -231,9 +231,17 @@ class TendonLegEnv(EnvBase):
             T.check_action(action.detach().cpu().numpy(), shape=tuple(self.action_spec.shape))  # raises
         if not (torch.isfinite(action).all() if self.clip_actions else ((action >= 0) & (action <= 1)).all()):
             T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions)  # raises, naming the problem
+        obs, reward, done = self.advance(action.detach().cpu().numpy())
+        return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
+
+    def advance(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+        """One control step of every simulation with checked ``[num_envs, 3]`` activations,
+        in numpy: the observation entries, the float64 reward ``[num_envs]`` and the done
+        flags ``[num_envs, 3]`` (done, terminated, truncated). The step of :meth:`step`,
+        and of the gymnasium vector env (:mod:`tendon_rl.envs.vector`)."""
         s, chassis = self._state, self.layout.chassis
         x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
-        s["ctrl"][:] = action.detach().cpu().numpy()
+        s["ctrl"][:] = action
         self.sim.step(nstep=self.task.n_sub_steps, stage=_VEL)
         self._steps += 1
         warnings = T.warning_count(self.sim.warning)
@@ -253,7 +261,7 @@ class TendonLegEnv(EnvBase):
         done[:, 1] = self._diverged
         done[:, 2] = (self._steps >= self.task.time_limit) & ~self._diverged
         done[:, 0] = done[:, 1] | done[:, 2]
-        return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
+        return obs, reward, done
 
 
 def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=0, **kwargs) -> TendonLegEnv:

@@ -21,6 +21,7 @@ from dm_control.utils import containers
 from dm_env import specs
 from dm_control import mujoco as dm_mujoco
 
+from tendon_rl.envs import rendering
 from tendon_rl.envs import tasks as T
 from tendon_rl.envs.model import JOINTS, TENDONS, check_stiffness, model_xml
 
@@ -56,6 +57,15 @@ class Physics(dm_mujoco.Physics):
     def after_reset(self):
         self.diverged = False
         super().after_reset()
+
+    def _make_rendering_contexts(self):
+        # dm_control makes its GL context here. Without a backend MuJoCo raises, and
+        # a second try aborts the process: ask first, and remember a failure.
+        rendering.check_gl()
+        try:
+            super()._make_rendering_contexts()
+        except Exception as e:
+            raise rendering.failed(e) from e
 
     @functools.cached_property
     def layout(self) -> T.Layout:

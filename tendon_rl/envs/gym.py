@@ -37,13 +37,17 @@ ENV_IDS: dict[str, str] = {
 }
 
 ENTRY_POINT = "tendon_rl.envs.gym:TendonLegGymEnv"
+# gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point"): N
+# simulations in one mujoco.batch (tendon_rl.envs.vector).
+VECTOR_ENTRY_POINT = "tendon_rl.envs.vector:make"
 
 
 def register() -> None:
     """Register the ids of :data:`ENV_IDS` with gymnasium; ids already there are kept."""
     for env_id, task in ENV_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task})
+            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                               kwargs={"task": task})
 
 
 class TendonLegGymEnv(gymnasium.Env):
@@ -69,6 +73,10 @@ class TendonLegGymEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {', '.join(self.metadata['render_modes'])}; "
                              f"got {render_mode!r}")
+        if render_mode is not None:
+            from tendon_rl.envs.rendering import check_gl
+
+            check_gl()  # no GL backend: say what to set now, not at the first render()
         self._env = domain.load(task, stiffness, random=None, **model_options)
         self.task_name = task
         self.render_mode = render_mode
@@ -132,7 +140,9 @@ class TendonLegGymEnv(gymnasium.Env):
 
     def render(self):
         if self.render_mode == "rgb_array":
-            return self._env.physics.render(height=480, width=640, camera_id=-1)
+            from tendon_rl.envs.model import CAMERA  # imported with the physics, not at registration
+
+            return self._env.physics.render(height=480, width=640, camera_id=CAMERA)
         return None
 
     def close(self):

@@ -32,6 +32,9 @@ JOINTS = ("hip", "knee")
 PUBLISHED_STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
 # Total mass of the PPO ("gantry") body, kg; the other variants weigh 7.703 kg.
 GANTRY_TOTAL_MASS = 14.0
+# The camera of every variant: side-on, following the leg's centre of mass
+# (mode trackcom on the chassis body), as the published models had one.
+CAMERA = "track"
 
 
 @dataclass(frozen=True)
@@ -213,7 +216,8 @@ def model_xml(
 <light pos="0 -3 3" dir="0 1 -1"/>
 <geom name="floor" type="plane" pos="0 0 -0.5" size="0 0 0.05" rgba="0.8 0.8 0.8 1"/>
 <body name="chassis" pos="0 0 {v.chassis_z}">
-{chassis_joints}<geom name="chassis" type="box" size="0.5 0.3 0.25" pos="0 0 1.7" mass="{0.1 * scale!r}" rgba="0.5 0.5 0.6 0.4"/>
+{chassis_joints}<camera name="{CAMERA}" mode="trackcom" pos="0 -4 0.6" xyaxes="1 0 0 0 0 1"/>
+<geom name="chassis" type="box" size="0.5 0.3 0.25" pos="0 0 1.7" mass="{0.1 * scale!r}" rgba="0.5 0.5 0.6 0.4"/>
 <site name="M0" pos="0.4 0 1.8"/><site name="M2" pos="0.4 0 1.5"/><site name="M1" pos="-0.4 0 1.5"/>
 <body name="thigh" pos="0 0 0.5">
 <joint name="hip" type="hinge" axis="0 1 0" range="-1.0471975511965976 1.0471975511965976" damping="1" frictionloss="{v.joint_frictionloss}"/>
