@@ -7,18 +7,22 @@
 The viewer is the ``rerun`` executable that rerun-sdk installs (``rerun FILE.rrd ...``);
 ``--print`` reads the files with rerun's reader and opens nothing, so it works headless.
 Exit status 2, with a one-line message naming the path, when RUN_DIR does not exist or
-holds no ``.rrd`` file.
+holds no ``.rrd`` file; without a display (Linux: ``DISPLAY``/``WAYLAND_DISPLAY`` unset)
+a one-line message pointing to ``--print``, exit status 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 EXIT_USAGE = 2
+# What the viewer (winit) needs one of, on Linux.
+DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
 
 
 class ViewError(Exception):
@@ -94,6 +98,12 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             print(text)
         return status
+    if sys.platform.startswith("linux") and not any(os.environ.get(v) for v in DISPLAY_VARIABLES):
+        # The viewer would fail with a winit backtrace; say what does work.
+        print(f"tendon_rl.view: error: no display to open the rerun viewer on ({', '.join(DISPLAY_VARIABLES)} unset); "
+              f"use --print to list the recordings headless: python -m tendon_rl.view {args.run_dir} --print",
+              file=sys.stderr)
+        return 1
     cmd = [*viewer_command(), *map(str, files)]
     try:
         return subprocess.call(cmd)

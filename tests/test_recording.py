@@ -233,6 +233,7 @@ def test_view_runs_the_rerun_viewer_on_the_files(air_run, walk_run, tmp_path, mo
     (run_dir / ".a.rrd.0.tmp").write_text("")
     calls = []
     monkeypatch.setattr(view.subprocess, "call", lambda cmd: calls.append(cmd) or 0)
+    monkeypatch.setenv("DISPLAY", ":0")  # as at a desktop (the viewer is not really started)
     assert view.main([str(run_dir)]) == 0
     (cmd,) = calls
     assert cmd[:-2] == view.viewer_command()
@@ -241,3 +242,14 @@ def test_view_runs_the_rerun_viewer_on_the_files(air_run, walk_run, tmp_path, mo
     assert view.find_recordings(a) == [a]
     calls.clear()
     assert view.main([str(b)]) == 0 and calls[0][-1] == str(b)
+
+
+def test_view_without_a_display_points_to_print(air_run):
+    run_dir = air_run[3].parent
+    env = {k: v for k, v in ENV.items() if k not in view.DISPLAY_VARIABLES}
+    r = subprocess.run([sys.executable, "-m", "tendon_rl.view", str(run_dir)], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert r.returncode == 1 and r.stdout == ""
+    (line,) = r.stderr.strip().splitlines()  # one line, no traceback, no viewer backtrace
+    assert line.startswith("tendon_rl.view: error: no display to open the rerun viewer on")
+    assert line.endswith(f"python -m tendon_rl.view {run_dir} --print")

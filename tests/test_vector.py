@@ -217,3 +217,33 @@ def test_bad_actions_are_errors_before_the_state_changes():
     ref = gymnasium.make_vec(LOCO, num_envs=3, stiffness=5000)
     ref.reset(seed=0)
     assert_same(envs.step(np.full((3, 3), 0.5)), ref.step(np.full((3, 3), 0.5)), "first step")
+
+
+def test_sb3_adapter_steps_as_sb3s_dummy_vec_env_and_trains():
+    sb3 = pytest.importorskip("stable_baselines3", reason="stable-baselines3 is the 'bench' extra")
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from tendon_rl.envs.sb3 import make_vec_env
+
+    stiffness = [5000, DIVERGING, 2000]
+    fast = make_vec_env("locomotion", num_envs=3, stiffness=stiffness, max_episode_steps=15)
+    ref = DummyVecEnv([lambda k=k: gymnasium.make(LOCO, stiffness=k, max_episode_steps=15) for k in stiffness])
+    fast.seed(4), ref.seed(4)
+    assert_same(fast.reset(), ref.reset(), "reset")
+    ended = 0
+    for t, a in enumerate(actions(40, 3)):
+        fast.step_async(a), ref.step_async(a)
+        out, want = fast.step_wait(), ref.step_wait()
+        assert_same(out, want, f"step {t}")  # incl. terminal_observation and TimeLimit.truncated
+        assert out[1].dtype == want[1].dtype == np.float32
+        ended += out[2].sum()
+    assert ended >= 2 + 10 + 2
+    assert_same(fast.reset(), ref.reset(), "unseeded reset")
+    # SB3's own pieces on top: VecNormalize with its defaults, PPO's MultiInputPolicy.
+    venv = VecNormalize(make_vec_env("locomotion", num_envs=4, stiffness=5000, max_episode_steps=50))
+    model = sb3.PPO("MultiInputPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(256)
+    assert model.num_timesteps == 256
+    assert venv.obs_rms["joint_pos"].count > 256  # it normalised the observations it saw
+    with pytest.raises(ValueError, match="task must be one of"):
+        make_vec_env("run")

@@ -18,7 +18,7 @@ with ``vectorization_mode="vector_entry_point"`` (tendon_rl.envs.vector: one
 single envs), each stepped with the same random activations; prints
 ``vector/sync@64: X`` (the target is >= 3) and, last, ``ratio@256: X``.
 
-    python tools/bench_env.py [--repeats 5] [--samples 40000]
+    python tools/bench_env.py [--repeats 5] [--samples 40000] [--gymnasium-only]
 """
 
 from __future__ import annotations
@@ -81,12 +81,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--samples", type=int, default=40000, help="simulation steps per measurement and N")
+    p.add_argument("--gymnasium-only", action="store_true", help="only the vector env against sync")
     args = p.parse_args()
     torch.set_num_threads(1)
     cpus = os.cpu_count() or 1
     print(f"tendon_rl env vs raw mujoco.batch: task={TASK}, K={K:g}, 100 Hz, {cpus} CPUs, median of {args.repeats} pairs")
     ratio = {}
-    for n in (1, 64, 256):
+    for n in () if args.gymnasium_only else (1, 64, 256):
         steps = max(100, args.samples // n)
         pairs = np.array([(env_rate(n, steps), raw_rate(n, steps, nthread=min(n, cpus)))
                           for _ in range(args.repeats)])
@@ -102,7 +103,8 @@ def main() -> None:
     print(f"gymnasium N={n}: vector_entry_point {fast:10.0f} steps/s   sync {sync:10.0f} steps/s   "
           f"(pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
     print(f"vector/sync@{n}: {np.median(pairs[:, 0] / pairs[:, 1]):.3f}")
-    print(f"ratio@256: {ratio[256]:.3f}")
+    if ratio:
+        print(f"ratio@256: {ratio[256]:.3f}")
 
 
 if __name__ == "__main__":
