@@ -209,7 +209,7 @@ def test_bad_actions_are_errors_before_the_state_changes():
     with pytest.raises(ValueError, match="call reset"):
         envs.step(np.zeros((3, 3)))
     first, _ = envs.reset(seed=0)
-    with pytest.raises(ValueError, match=r"actions must have shape \(3, 3\).*got shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"action must have shape \(3, 3\).*for each of 3 simulations; got shape \(3,\)"):
         envs.step(np.zeros(3))
     with pytest.raises(ValueError, match="NaN or Inf"):
         envs.step(np.full((3, 3), np.nan))

@@ -148,11 +148,8 @@ class TendonLegVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise ValueError("call reset() before step()")
-        a = np.asarray(actions)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape} (num_envs, muscles); "
-                             f"got shape {a.shape}")
-        a = T.check_action(a)  # NaN or Inf: a ValueError, before the state changes
+        # A wrong shape, NaN or Inf: a ValueError, before the state changes.
+        a = T.check_action(actions, shape=self.action_space.shape)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
             raise ValueError(f"sub-environments {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                              "with autoreset_mode=Disabled, reset them (reset(options={'reset_mask': ...})) "
