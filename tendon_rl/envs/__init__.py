@@ -5,6 +5,9 @@
 - :mod:`tendon_rl.envs.domain` — the dm_control domain (``SUITE``).
 - :mod:`tendon_rl.envs.gym` — the gymnasium env; ids ``tendon_rl/TendonLeg<Task>-v0``,
   registered on ``import tendon_rl``.
+- :mod:`tendon_rl.envs.vector` — those ids as a gymnasium ``VectorEnv`` over one
+  ``mujoco.batch`` (``gymnasium.make_vec``); :mod:`tendon_rl.envs.sb3` — the same for
+  stable-baselines3.
 
 The names below are imported on first use, so that importing a submodule (the
 gymnasium registration on ``import tendon_rl``, or the dm_control domain) does not
