@@ -28,6 +28,7 @@ class ModelConfig:
     tendon_damping: float = 100.0  # parallel damper of each tendon, N·s/m
     integrator: str = "Euler"  # MuJoCo integrator: Euler (published), implicit, implicitfast, RK4, discrete
     timestep: float = 0.01  # physics timestep, s
+    limit_activation: bool = False  # clamp muscle activations to [0, 1]; the published runs reach 2 (README)
 
 
 @dataclass

@@ -238,3 +238,71 @@ def test_one_batch_holds_a_stiffness_sweep():
 def test_bad_model_parameters(kwargs, message):
     with pytest.raises(ValueError, match=message):
         make_model(**kwargs)
+
+
+def _one_step_at_full_ctrl(m):
+    d = mujoco.MjData(m)
+    d.ctrl[:] = 1.0
+    mujoco.mj_step(m, d)
+    return d.act.copy()
+
+
+def test_published_euler_step_takes_activation_to_2_and_the_limit_option_keeps_it_in_0_1():
+    """MuJoCo's muscle activation dynamics, da/dt = (u - a) / (tau_act (0.5 + 1.5 a)) for
+    u > a (tau_act = 0.01 s), one explicit Euler step of dt = 0.01 s from a = 0 at u = 1:
+    a = 0.01 * 1 / (0.01 * 0.5) = 2.0 (the published runs). ``limit_activation`` clamps it."""
+    tau, dt = 0.01, 0.01
+    expect = 0.0 + dt * (1.0 - 0.0) / (tau * (0.5 + 1.5 * 0.0))
+    assert expect == 2.0
+    np.testing.assert_array_equal(_one_step_at_full_ctrl(make_model("air")), [expect] * 3)
+    np.testing.assert_array_equal(_one_step_at_full_ctrl(make_model("air", limit_activation=True)), [1.0] * 3)
+    # Babbling with the limit: never outside [0, 1]; without it, past 1.
+    ctrl = babbling_signal(np.random.default_rng(0), 600)
+    limited, free = (babble(make_model("air", 7000.0, limit_activation=on), ctrl)[:, -3:] for on in (True, False))
+    assert limited.min() >= 0.0 and limited.max() <= 1.0
+    assert free.max() > 1.2
+
+
+@pytest.mark.parametrize("variant", ["air", "walk", "gantry"])
+def test_limit_activation_changes_only_the_activation_limit(variant):
+    default, limited = make_model(variant), make_model(variant, limit_activation=True)
+    assert not default.actuator_actlimited.any()  # the published model: no limit
+    assert limited.actuator_actlimited.all()
+    np.testing.assert_array_equal(limited.actuator_actrange, np.tile([0.0, 1.0], (3, 1)))
+    for field in ("actuator_dyntype", "actuator_gaintype", "actuator_biastype", "actuator_dynprm",
+                  "actuator_gainprm", "actuator_biasprm", "actuator_lengthrange", "actuator_acc0",
+                  "actuator_ctrlrange", "actuator_gear", "actuator_trnid", "body_mass", "dof_damping"):
+        np.testing.assert_array_equal(getattr(limited, field), getattr(default, field), err_msg=field)
+    # Commands that keep every activation below 1 give the same trajectory either way.
+    ctrl = np.full((300, 3), 0.3)
+    np.testing.assert_array_equal(babble(limited, ctrl), babble(default, ctrl))
+
+
+def test_limit_activation_is_a_model_config_field_reaching_every_interface():
+    import dataclasses
+
+    import gymnasium
+    import torch
+
+    from tendon_rl.config import ModelConfig
+    from tendon_rl.envs import domain, make_env
+
+    assert ModelConfig().limit_activation is False
+    options = dataclasses.asdict(ModelConfig(limit_activation=True))
+    assert make_model("air", **options).actuator_actlimited.all()
+    for on, want in ((False, 2.0), (True, 1.0)):
+        env = make_env("babble", num_envs=1, seed=0, limit_activation=on)
+        td = env.reset()
+        td["action"] = torch.ones(1, 3)
+        assert env.step(td)["next", "activation"].tolist() == [[want] * 3]
+        g = gymnasium.make("tendon_rl/TendonLegBabble-v0", limit_activation=on)
+        g.reset(seed=0)
+        assert g.step(np.ones(3, np.float32))[0]["activation"].tolist() == [want] * 3
+        dm = domain.load("babble", random=0, limit_activation=on)
+        dm.reset()
+        assert dm.step(np.ones(3)).observation["activation"].tolist() == [want] * 3
+
+
+def test_limit_activation_must_be_a_bool():
+    with pytest.raises(ValueError, match="limit_activation must be True or False; got 'yes'"):
+        make_model("air", limit_activation="yes")

@@ -148,8 +148,11 @@ def model_xml(
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
+    limit_activation: bool = False,
 ) -> str:
     """MJCF text of the leg. See :func:`make_model` for the parameters."""
+    if not isinstance(limit_activation, (bool, np.bool_)):
+        raise ValueError(f"limit_activation must be True or False; got {limit_activation!r}")
     check_choice("variant", variant, VARIANTS)
     check_choice("spring", spring, SPRINGS)
     check_choice("integrator", integrator, INTEGRATORS)
@@ -205,10 +208,15 @@ def model_xml(
         # otherwise recompute it by simulating the leg with its sliders): shifted by the lead.
         lengthranges = [f' lengthrange="{lo + d!r} {hi + d!r}"'
                         for (lo, hi), d in zip(inelastic.muscle_lengthranges, lead)]
-    muscles = "".join(
-        f'<muscle name="{t}" tendon="{mt}" ctrllimited="true" ctrlrange="0 1" force="6000"{lr}/>\n'
-        for t, mt, lr in zip(TENDONS, muscle_tendons, lengthranges)
-    )
+    muscle = '<muscle name="{t}" tendon="{mt}" ctrllimited="true" ctrlrange="0 1" force="6000"{lr}/>\n'
+    if limit_activation:
+        # MuJoCo's <muscle> shortcut has no actlimited: the same muscle as a <general>
+        # with the parameters the shortcut compiles to (tested equal but for the limit).
+        prm = "0.75 1.05 6000 200 0.5 1.6 1.5 1.3 1.2"
+        muscle = ('<general name="{t}" tendon="{mt}" ctrllimited="true" ctrlrange="0 1" dyntype="muscle" '
+                  f'gaintype="muscle" biastype="muscle" dynprm="0.01 0.04 0" gainprm="{prm}" biasprm="{prm}" '
+                  'actlimited="true" actrange="0 1"{lr}/>\n')
+    muscles = "".join(muscle.format(t=t, mt=mt, lr=lr) for t, mt, lr in zip(TENDONS, muscle_tendons, lengthranges))
     return f"""<mujoco model="tendon_leg_{variant}">
 <compiler angle="radian"/>
 <option timestep="{dt!r}" integrator="{integrator}" solver="Newton" iterations="50" tolerance="1e-10" gravity="0 0 -9.81"/>
@@ -322,6 +330,7 @@ def make_model(
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
     timestep: float = 0.01,
+    limit_activation: bool = False,
 ) -> mujoco.MjModel:
     """Build the leg.
 
@@ -343,8 +352,11 @@ def make_model(
       integrator: MuJoCo integrator; the published runs used ``Euler``.
         ``discrete`` stays stable at very high K.
       timestep: physics timestep, s.
+      limit_activation: clamp the muscle activations to [0, 1] (MuJoCo's ``actlimited``).
+        Off in the published runs, where the Euler step at dt = the activation time
+        constant (0.01 s) lets an activation reach 2.0 after one step at ctrl 1.
     """
     xml = model_xml(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
                     series_stiffness=series_stiffness, tendon_damping=tendon_damping,
-                    integrator=integrator, timestep=timestep)
+                    integrator=integrator, timestep=timestep, limit_activation=limit_activation)
     return mujoco.MjModel.from_xml_string(xml)
