@@ -1,9 +1,13 @@
 """The batched TorchRL env: specs, named observations, stiffness per simulation,
 divergence inside a batch, episode limits, seeding and bad input."""
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 import torch
+from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
 from tendon_rl.algos.babbling import babbling_signal
@@ -192,3 +196,90 @@ def test_wrong_shape_action_is_a_value_error_naming_the_expected_shape(shape):
     with pytest.raises(ValueError, match=want):
         env.step(td)
     np.testing.assert_array_equal(env.sim.bind("qpos"), before)
+
+
+def _step_all(env, actions):
+    """Step ``env`` through ``actions`` [T, N, 3] from where it is (no reset)."""
+    out = []
+    for a in actions:
+        td = TensorDict({"action": torch.as_tensor(a, dtype=torch.float32)}, batch_size=env.batch_size)
+        out.append(env.step(td)["next"].clone())
+    return torch.stack(out, dim=1)
+
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_copy_mid_episode_continues_bit_for_bit(how):
+    """Pickled or deep-copied mid-episode, the copy steps on exactly as the original does,
+    and its next resets draw the same reset noise from the same streams."""
+    env = make_env("locomotion", stiffness=[2000.0, 7000.0, 20000.0], num_envs=3, seed=5)
+    env.reset()
+    acts = babbling_signal(np.random.default_rng(0), 30)[:, None].repeat(3, axis=1)
+    _step_all(env, acts[:10])
+    copy_ = pickle.loads(pickle.dumps(env)) if how == "pickle" else copy.deepcopy(env)
+    assert copy_ is not env and copy_.sim is not env.sim
+    a, b = _step_all(env, acts[10:]), _step_all(copy_, acts[10:])
+    assert (a["chassis_pos"][:, 0] != a["chassis_pos"][:, -1]).all()  # it moved
+    for key in a.keys(include_nested=True, leaves_only=True):
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, msg=str(key))
+    np.testing.assert_array_equal(copy_.stiffness, [2000.0, 7000.0, 20000.0])
+    torch.testing.assert_close(env.reset()["joint_pos"], copy_.reset()["joint_pos"], rtol=0, atol=0)
+    # The copy is its own simulation: stepping it leaves the original where it is.
+    qpos = env.sim.bind("qpos").copy()
+    _step_all(copy_, acts[:3])
+    np.testing.assert_array_equal(env.sim.bind("qpos"), qpos)
+
+
+def test_parallel_env_of_an_env_instance_and_a_multisync_collector_of_two():
+    from torchrl.collectors import MultiSyncCollector
+    from torchrl.envs import ParallelEnv, SerialEnv
+
+    def policy(td):  # deterministic and state-dependent: a rollout differs if the state does
+        return td.set("action", ((td["joint_pos"][..., :1] + 1.0) / 2.0).clamp(0, 1).expand(*td.batch_size, 3))
+
+    env = make_env("locomotion", stiffness=5000, num_envs=2, seed=1)
+    par = ParallelEnv(2, env)
+    try:
+        next_seed = par.set_seed(11)
+        got = par.rollout(5, policy, break_when_any_done=False)
+    finally:
+        par.close()
+    ser = SerialEnv(2, env)
+    ser.set_seed(11)
+    want = ser.rollout(5, policy, break_when_any_done=False)
+    assert got.batch_size == (2, 2, 5)
+    for key in ("joint_pos", ("next", "chassis_pos"), ("next", "reward"), ("next", "diverged")):
+        torch.testing.assert_close(got[key], want[key], rtol=0, atol=0, msg=str(key))
+    # set_seed gave the workers distinct streams, TorchRL's way: worker 0 is seeded 11,
+    # worker 1 the next seed; each starts where make_env(..., seed=that) starts.
+    from torchrl._utils import seed_generator  # the next-seed rule of EnvBase.set_seed
+
+    assert next_seed == seed_generator(seed_generator(11))
+    for worker, seed in enumerate((11, seed_generator(11))):
+        ref = make_env("locomotion", stiffness=5000, num_envs=2, seed=seed).reset()
+        torch.testing.assert_close(got["joint_pos"][worker, :, 0], ref["joint_pos"], rtol=0, atol=0)
+    assert not torch.equal(got["joint_pos"][0, :, 0], got["joint_pos"][1, :, 0])
+
+    collector = MultiSyncCollector([env, env], policy=None, frames_per_batch=40, total_frames=80,
+                                   auto_register_policy_transforms=False)
+    try:
+        batches = list(collector)
+    finally:
+        collector.shutdown()
+    assert len(batches) == 2 and batches[0].numel() == 40
+    assert batches[0]["next", "diverged"].dtype == torch.bool
+    assert torch.isfinite(batches[-1]["next", "chassis_pos"]).all()
+
+
+def test_unseeded_envs_differ_and_set_seed_follows_torchrl():
+    from torchrl._utils import seed_generator  # the next-seed rule of EnvBase.set_seed
+
+    a, b = make_env("p2p", num_envs=2), make_env("p2p", num_envs=2)
+    assert a.seed != b.seed
+    assert not torch.equal(a.reset()["target"], b.reset()["target"])
+    # An unseeded env is repeated from the seed it drew.
+    torch.testing.assert_close(make_env("p2p", num_envs=2, seed=a.seed).reset()["target"],
+                               make_env("p2p", num_envs=2, seed=a.seed).reset()["target"], rtol=0, atol=0)
+    # set_seed(s) reseeds as seed=s would, and returns TorchRL's next seed.
+    assert a.set_seed(3) == seed_generator(3)
+    torch.testing.assert_close(a.reset()["target"], make_env("p2p", num_envs=2, seed=3).reset()["target"],
+                               rtol=0, atol=0)

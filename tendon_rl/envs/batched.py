@@ -12,6 +12,7 @@ sweep. Observations are named entries (see :func:`tendon_rl.envs.tasks.observati
 
 from __future__ import annotations
 
+import copy
 import os
 
 import mujoco
@@ -49,11 +50,14 @@ class TendonLegEnv(EnvBase):
     the muscles' control range, as in the published runs).
     """
 
-    def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=0,
+    def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=None,
                  nthread: int | None = None, device="cpu", clip_actions: bool = False, **model_options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         self.task = T.get_task(task)
+        # What a copy is built from (see __reduce__); the seed is filled in below.
+        self._init_args = dict(task=task, stiffness=stiffness, num_envs=num_envs, nthread=nthread,
+                               device=device, clip_actions=clip_actions, **model_options)
         self.clip_actions = bool(clip_actions)
         self.num_envs = n = int(num_envs)
         k = _stiffness_per_sim(stiffness, n)
@@ -75,7 +79,7 @@ class TendonLegEnv(EnvBase):
         self._diverged = np.zeros(n, dtype=bool)
         self._targets = None
         self._resuming = None  # the observation set_state left for the next reset
-        self._set_seed(seed)
+        self._seed_streams(seed)
         self._make_specs()
         self._reset_sims(np.arange(n))
 
@@ -109,10 +113,22 @@ class TendonLegEnv(EnvBase):
         )
 
     # seeding -------------------------------------------------------------
-    def _set_seed(self, seed):
-        seed = 0 if seed is None else seed
+    def _seed_streams(self, seed) -> None:
+        # No seed: fresh OS entropy, as gymnasium and TorchRL do, so unseeded copies are
+        # never silently the same; ``self.seed`` keeps what was drawn, to repeat the run.
+        if seed is None:
+            seed = int(np.random.SeedSequence().entropy)
         self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)
-        return seed
+        self.seed = seed
+        self._init_args["seed"] = seed
+
+    def _set_seed(self, seed) -> None:
+        """``env.set_seed(s)`` (TorchRL's EnvBase: it returns the next seed, which a
+        ParallelEnv hands to its next worker) puts the env where ``make_env(..., seed=s)``
+        starts: new streams, and every simulation at the start of an episode drawn from them."""
+        self._seed_streams(seed)
+        self._resuming = None
+        self._reset_sims(np.arange(self.num_envs))
 
     # simulation ----------------------------------------------------------
     def _reset_sims(self, ids: np.ndarray) -> None:
@@ -202,6 +218,24 @@ class TendonLegEnv(EnvBase):
         """Continue from :meth:`get_state`'s ``state``. The next full reset (the one a
         collector makes when it starts) returns this state's observation instead of
         starting new episodes; later resets are resets."""
+        self._restore(state)
+        self._resuming = {k: np.array(v) for k, v in state["observation"].items()}
+
+    def __reduce__(self):
+        # mujoco.batch.Batch does not pickle: a copy (pickle, copy.deepcopy, a ParallelEnv
+        # or collector worker) is a new env of the same arguments given this one's state,
+        # so it steps on bit for bit, mid-episode, and its resets draw the same streams.
+        return (_copy_of, (self._init_args, self.get_state(), self._resuming))
+
+    def forward(self, *args, **kwargs) -> "TendonLegEnv":
+        """``env()`` is a copy of ``env``. TorchRL's ParallelEnv and SerialEnv call what
+        they are given to make each worker's env (an EnvBase is a callable module), so
+        ``ParallelEnv(2, env)`` gets two copies; ``set_seed`` then gives them distinct streams."""
+        if args or kwargs:
+            raise TypeError("calling the env makes a copy of it; it takes no arguments")
+        return copy.deepcopy(self)
+
+    def _restore(self, state: dict) -> None:
         if state["sim"].shape != self.sim.state.shape:
             raise ValueError(f"state holds {state['sim'].shape[0]} simulations of {state['sim'].shape[1]} "
                              f"values; this env has {self.sim.state.shape[0]} of {self.sim.state.shape[1]}")
@@ -213,7 +247,6 @@ class TendonLegEnv(EnvBase):
             r.bit_generator.state = st
         self.sim.forward(np.arange(self.num_envs, dtype=np.int32), stage=_VEL)
         self._warnings = T.warning_count(self.sim.warning)
-        self._resuming = {k: np.array(v) for k, v in state["observation"].items()}
 
     # EnvBase -------------------------------------------------------------
     def _reset(self, tensordict: TensorDict | None = None, **kwargs) -> TensorDict:
@@ -264,14 +297,24 @@ class TendonLegEnv(EnvBase):
         return obs, reward, done
 
 
-def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=0, **kwargs) -> TendonLegEnv:
+def _copy_of(args: dict, state: dict, resuming: dict | None) -> TendonLegEnv:
+    env = TendonLegEnv(**args)
+    env._restore(state)
+    env._resuming = resuming
+    return env
+
+
+def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=None, **kwargs) -> TendonLegEnv:
     """The batched TorchRL env of ``task`` with ``num_envs`` simulations.
 
     Args:
       task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion).
       stiffness: K in N/m, a number or one per simulation.
       num_envs: number of simulations, >= 1.
-      seed: an integer seeding every simulation's stream, or one integer per simulation.
+      seed: an integer seeding every simulation's stream, or one integer per simulation;
+        None (default): drawn from the OS (``env.seed`` says which), so that two unseeded
+        envs differ. ``env.set_seed(s)`` reseeds, TorchRL's way: it returns the next seed,
+        and a ``ParallelEnv``'s ``set_seed`` gives each worker its own.
       kwargs: ``nthread``, ``clip_actions`` (clip activations outside [0, 1] rather than
         refuse them) and the model options of :func:`tendon_rl.envs.model.make_model`.
     """
