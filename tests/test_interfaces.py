@@ -406,3 +406,54 @@ def test_dm_control_divergence_ends_the_episode_with_discount_0():
     assert step.last() and step.discount == 0.0 and step.reward == 0.0
     assert env.physics.diverged and "diverged" not in step.observation
     assert env.reset().first() and not env.physics.diverged
+
+
+# copies -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_gym_env_copied_mid_episode_steps_on_identically(how):
+    import copy
+    import pickle
+
+    env = gymnasium.make(GYM_IDS["locomotion"], stiffness=5000)
+    env.reset(seed=3)
+    a = _actions(40, seed=2)
+    for action in a[:10]:
+        env.step(action)
+    twin = pickle.loads(pickle.dumps(env)) if how == "pickle" else copy.deepcopy(env)
+    assert twin.unwrapped.physics is not env.unwrapped.physics
+    for action in a[10:]:
+        o1, r1, *rest1 = env.step(action)
+        o2, r2, *rest2 = twin.step(action)
+        assert r1 == r2 and rest1 == rest2
+        for k in o1:
+            np.testing.assert_array_equal(o1[k], o2[k], err_msg=k)
+    # The task's random stream was copied too: the next episodes start alike.
+    o1, o2 = env.reset()[0], twin.reset()[0]
+    for k in o1:
+        np.testing.assert_array_equal(o1[k], o2[k], err_msg=k)
+
+
+def test_a_dm_control_physics_copy_steps_on_identically_and_keeps_divergence():
+    import pickle
+
+    env = domain.load("locomotion", stiffness=5000, random=1)
+    env.reset()
+    a = _actions(30, seed=4).astype(np.float64)
+    for action in a[:10]:
+        env.step(action)
+    physics = env.physics
+    copies = [physics.copy(), physics.copy(share_model=True), pickle.loads(pickle.dumps(physics))]
+    for action in a[10:]:
+        for p in [physics, *copies]:
+            p.set_control(action)
+            p.step(5)
+        for p in copies:
+            for field in ("qpos", "qvel", "act", "actuator_force", "ten_length"):
+                np.testing.assert_array_equal(getattr(p.data, field), getattr(physics.data, field), err_msg=field)
+    # A copy of a diverged simulation is a diverged simulation.
+    bad = domain.load("babble", stiffness=1e6, random=0)
+    bad.reset()
+    bad.step(np.full(3, 0.5))
+    assert bad.physics.diverged
+    assert bad.physics.copy().diverged and pickle.loads(pickle.dumps(bad.physics)).diverged

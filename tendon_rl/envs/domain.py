@@ -67,6 +67,26 @@ class Physics(dm_mujoco.Physics):
         except Exception as e:
             raise rendering.failed(e) from e
 
+    # Copies (physics.copy(), pickle, copy.deepcopy of an env) continue the trajectory.
+    # dm_control restores MjData and runs forward with actuation disabled, which leaves
+    # the muscles' velocity and force at zero, and the (legacy) next step integrates with
+    # them: recompute everything with actuation on, and carry the divergence flag.
+    def _reload_from_data(self, data):
+        super()._reload_from_data(data)
+        self.forward()
+
+    def copy(self, share_model: bool = False) -> "Physics":
+        new = super().copy(share_model=share_model)
+        new.diverged = self.diverged
+        return new
+
+    def __getstate__(self):
+        return {"data": super().__getstate__(), "diverged": self.diverged}
+
+    def __setstate__(self, state):
+        super().__setstate__(state["data"])
+        self.diverged = state["diverged"]
+
     @functools.cached_property
     def layout(self) -> T.Layout:
         return T.Layout.of(self.model.ptr)
