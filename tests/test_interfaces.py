@@ -457,3 +457,101 @@ def test_a_dm_control_physics_copy_steps_on_identically_and_keeps_divergence():
     bad.step(np.full(3, 0.5))
     assert bad.physics.diverged
     assert bad.physics.copy().diverged and pickle.loads(pickle.dumps(bad.physics)).diverged
+
+
+# dm_control suite conventions ------------------------------------------------------
+
+def _episode_length(env, limit=10_000):
+    env.reset()
+    for n in range(1, limit + 1):
+        step = env.step(np.full(3, 0.3))
+        if step.last():
+            assert step.discount == 1.0  # the time limit truncates
+            return n
+    return None
+
+
+@pytest.mark.parametrize("task, time_limit, environment_kwargs, steps", [
+    ("locomotion", 1.0, None, 20),  # 20 Hz
+    ("locomotion", 1.0, {"control_timestep": 0.02}, 50),
+    ("locomotion", 1.0, {"n_sub_steps": 1}, 100),
+    ("cyclical", 0.5, None, 50),
+    ("cyclical", 0.123, None, 13),  # dm_control: the first step at or past the limit
+    ("p2p", 0.25, {"control_timestep": 0.05}, 5),
+    ("walk", None, {"control_timestep": 0.05}, TASKS["walk"].time_limit),  # the task's steps
+])
+def test_suite_factories_take_time_limit_random_and_environment_kwargs(task, time_limit, environment_kwargs, steps):
+    env = domain.SUITE[task](stiffness=5000, time_limit=time_limit, random=0, environment_kwargs=environment_kwargs)
+    assert _episode_length(env) == steps
+    env2 = domain.load(task, stiffness=5000, time_limit=time_limit, random=0, environment_kwargs=environment_kwargs)
+    assert _episode_length(env2) == steps
+
+
+def test_an_infinite_time_limit_never_ends_an_episode():
+    env = domain.SUITE["babble"](time_limit=float("inf"), random=0)
+    assert _episode_length(env, limit=200) is None
+
+
+def test_control_timestep_works_as_in_the_suite():
+    """control_timestep = k physics steps: the same physics as n_sub_steps = k, the reward
+    over the control step, and the targets sampled at the control rate."""
+    by_dt = domain.load("locomotion", stiffness=5000, random=2, environment_kwargs={"control_timestep": 0.02})
+    by_n = domain.load("locomotion", stiffness=5000, random=2, environment_kwargs={"n_sub_steps": 2})
+    assert by_dt.control_timestep() == pytest.approx(0.02)
+    s1, s2 = by_dt.reset(), by_n.reset()
+    x = s1.observation["chassis_pos"][0]
+    for a in _actions(20, seed=1).astype(np.float64):
+        s1, s2 = by_dt.step(a), by_n.step(a)
+        np.testing.assert_array_equal(s1.observation["chassis_pos"], s2.observation["chassis_pos"])
+        assert s1.reward == pytest.approx((s1.observation["chassis_pos"][0] - x) / 0.02, rel=1e-12)
+        x = s1.observation["chassis_pos"][0]
+    assert by_dt.physics.time() == pytest.approx(20 * 0.02)
+    cyc = domain.load("cyclical", environment_kwargs={"control_timestep": 0.02}, random=0)
+    ref = targets.cyclical(TASKS["cyclical"].time_limit, 0.02)
+    step = cyc.reset()
+    for i in range(3):
+        np.testing.assert_array_equal(step.observation["target"], ref[i])
+        step = cyc.step(np.full(3, 0.3))
+    with pytest.raises(ValueError, match="integer multiple of physics timestep"):
+        domain.load("cyclical", environment_kwargs={"control_timestep": 0.015})
+    with pytest.raises(ValueError, match="Both n_sub_steps and control_timestep"):
+        domain.load("cyclical", environment_kwargs={"control_timestep": 0.02, "n_sub_steps": 2})
+
+
+@pytest.mark.parametrize("task", ["p2p", "locomotion"])
+def test_flat_observation_matches_its_spec_and_loads_in_dmcontrolwrapper(task):
+    from torchrl.envs import DMControlWrapper, DoubleToFloat, TransformedEnv
+    from torchrl.envs.utils import check_env_specs
+
+    flat = domain.load(task, stiffness=5000, random=0, environment_kwargs={"flat_observation": True})
+    named = domain.load(task, stiffness=5000, random=0)
+    spec = flat.observation_spec()
+    assert list(spec) == ["observations"]
+    sizes = {"joint_pos": 2, "joint_vel": 2, "tendon_length": 3, "tendon_force": 3, "activation": 3,
+             "target": 2, "chassis_pos": 2, "chassis_vel": 2}
+    assert spec["observations"].shape == (sum(sizes[k] for k in OBS_KEYS[task]),)
+    f, n = flat.reset(), named.reset()
+    for a in [None, *_actions(3).astype(np.float64)]:
+        if a is not None:
+            f, n = flat.step(a), named.step(a)
+        spec["observations"].validate(f.observation["observations"])
+        # dm_control's flattening: the named entries in their order, concatenated
+        np.testing.assert_array_equal(f.observation["observations"],
+                                      np.concatenate([n.observation[k] for k in OBS_KEYS[task]]))
+    env = TransformedEnv(DMControlWrapper(domain.load(task, stiffness=5000, random=0,
+                                                      environment_kwargs={"flat_observation": True})),
+                         DoubleToFloat())
+    check_env_specs(env)
+    td = env.rollout(5)
+    assert td["next", "observations"].shape == (5, spec["observations"].shape[0])
+
+
+class FlatShortEpisodeConformanceTest(test_utils.EnvironmentTestMixin, absltest.TestCase):
+    """dm_env's own checks on a suite-style env with the suite's keywords."""
+
+    def make_object_under_test(self):
+        return domain.SUITE["p2p"](stiffness=2000, time_limit=0.5, random=0,
+                                   environment_kwargs={"control_timestep": 0.02, "flat_observation": True})
+
+    def make_action_sequence(self):
+        yield from np.random.default_rng(0).uniform(0, 1, size=(60, 3))  # past the 25-step episode

@@ -3,16 +3,23 @@
     from tendon_rl.envs import domain
     env = domain.SUITE["cyclical"](stiffness=7000)
     env = domain.load("locomotion", stiffness=5000, random=0)
+    env = domain.SUITE["locomotion"](stiffness=5000, time_limit=10.0, random=0,
+                                     environment_kwargs={"control_timestep": 0.02,
+                                                         "flat_observation": True})
 
-Each factory takes the physical parameters (``stiffness=`` and the model options of
-:func:`tendon_rl.envs.model.make_model`) and returns a ``control.Environment``. The
+Each factory takes what dm_control's suite factories take (``time_limit`` in seconds,
+``random``, ``environment_kwargs`` for ``control.Environment``) and the physical
+parameters (``stiffness=`` and the model options of :func:`tendon_rl.envs.model.make_model`),
+and returns a ``control.Environment``. The
 tasks' logic lives in :mod:`tendon_rl.envs.tasks`, shared with the other interfaces.
 """
 
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
+import math
 
 import numpy as np
 from dm_control.rl import control
@@ -132,6 +139,8 @@ class Physics(dm_mujoco.Physics):
 class LegTask(base.Task):
     """A task of :data:`tendon_rl.envs.tasks.TASKS` as a dm_control Task."""
 
+    flat_observation = False  # set by load(): the spec is then dm_control's flat one
+
     def __init__(self, task: T.Task, random=None):
         self.spec = task
         self._target = None
@@ -169,6 +178,11 @@ class LegTask(base.Task):
         obs = collections.OrderedDict(
             (k, specs.Array(shape, np.float64, name=k))
             for k, shape in T.observation_shapes(physics.layout, self.spec).items())
+        if self.flat_observation:  # dm_control flattens the observations, not a declared spec
+            size = sum(int(np.prod(a.shape)) for a in obs.values())
+            return collections.OrderedDict(
+                [(control.FLAT_OBSERVATION_KEY,
+                  specs.Array((size,), np.float64, name=control.FLAT_OBSERVATION_KEY))])
         return obs
 
     def _target_at(self, step: int) -> np.ndarray:
@@ -186,30 +200,63 @@ class LegTask(base.Task):
         obs = {k: v[None] for k, v in physics.observe().items()}
         target = None if self._target is None else self._target_at(self._step - 1)[None]
         return float(self.spec.reward(np.array([self._x_before]), obs, target,
-                                      T.PHYSICS_DT * self.spec.n_sub_steps)[0])
+                                      physics.timestep() * self.spec.n_sub_steps)[0])
 
     def get_termination(self, physics: Physics):
         return 0.0 if physics.diverged else None
 
 
-def load(task: str, stiffness: float = 0.0, random=None, environment_kwargs=None, **options):
-    """A dm_control environment of ``task`` (see :data:`SUITE`)."""
+def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
+         environment_kwargs: dict | None = None, **options) -> control.Environment:
+    """A dm_control environment of ``task`` (see :data:`SUITE`), by the suite's conventions.
+
+    Args:
+      stiffness, options: the model's parameters (:func:`tendon_rl.envs.model.make_model`).
+      time_limit: episode length in seconds, as in dm_control's suite; None: the task's own
+        (its number of control steps, whatever the control timestep); ``float("inf")``: none.
+      random: the task's random stream: a seed, a ``np.random.RandomState`` or None.
+      environment_kwargs: keywords of ``control.Environment``: ``control_timestep`` (s,
+        a multiple of the physics timestep) or ``n_sub_steps`` (default: the task's action
+        repeat), ``flat_observation``, ``legacy_step``.
+    """
     spec = T.get_task(task)
+    env_kwargs = dict(environment_kwargs or {})
+    if "time_limit" in env_kwargs:
+        raise TypeError("give time_limit as load()'s own keyword (seconds), not in environment_kwargs")
     physics = Physics.from_xml_string(*get_model_and_assets(spec.variant, stiffness, **options))
-    control_dt = T.PHYSICS_DT * spec.n_sub_steps
+    if "control_timestep" in env_kwargs and "n_sub_steps" in env_kwargs:
+        raise ValueError("Both n_sub_steps and control_timestep were supplied.")
+    if "control_timestep" in env_kwargs:
+        n_sub_steps = control.compute_n_steps(env_kwargs.pop("control_timestep"), physics.timestep())
+    else:
+        n_sub_steps = int(env_kwargs.pop("n_sub_steps", spec.n_sub_steps))
+    control_dt = physics.timestep() * n_sub_steps
+    steps = spec.time_limit
+    if time_limit is not None:
+        t = float(time_limit)
+        if not t > 0:
+            raise ValueError(f"time_limit must be a number of seconds > 0 (or inf); got {time_limit!r}")
+        # dm_control ends an episode at the first step >= time_limit / control timestep.
+        steps = None if t == float("inf") else max(1, math.ceil(t / control_dt - 1e-9))
+    # The task in the control steps asked for: its targets and reward follow them.
+    spec = dataclasses.replace(spec, n_sub_steps=n_sub_steps, time_limit=steps or spec.time_limit)
+    leg_task = LegTask(spec, random=random)
+    leg_task.flat_observation = bool(env_kwargs.get("flat_observation", False))
     # Half a step short of the limit, so that float rounding of time_limit /
     # control_timestep cannot add or drop a step.
     return control.Environment(
-        physics, LegTask(spec, random=random),
-        time_limit=(spec.time_limit - 0.5) * control_dt,
-        n_sub_steps=spec.n_sub_steps, **(environment_kwargs or {}))
+        physics, leg_task, time_limit=float("inf") if steps is None else (steps - 0.5) * control_dt,
+        n_sub_steps=n_sub_steps, **env_kwargs)
 
 
 def _factory(name: str):
-    def factory(stiffness: float = 0.0, random=None, environment_kwargs=None, **options):
-        return load(name, stiffness, random=random, environment_kwargs=environment_kwargs, **options)
+    def factory(stiffness=0.0, time_limit: float | None = None, random=None,
+                environment_kwargs: dict | None = None, **options):
+        return load(name, stiffness, time_limit=time_limit, random=random,
+                    environment_kwargs=environment_kwargs, **options)
     factory.__name__ = name
-    factory.__doc__ = f"{T.TASKS[name].description}."
+    factory.__doc__ = (f"{T.TASKS[name].description}. Keywords: those of dm_control's suite factories "
+                       "(time_limit in s, random, environment_kwargs) and the model's (see load).")
     return factory
 
 

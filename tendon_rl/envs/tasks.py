@@ -48,7 +48,8 @@ class Tracking(Task):
     def target(self, rng) -> np.ndarray:
         if self.name == "cyclical":
             return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
-        return targets.point_to_point(rng, n_levels=10, hold=self.time_limit // 10)
+        # 10 postures over the episode (300 steps each in 3000); ceil: any length is covered
+        return targets.point_to_point(rng, n_levels=10, hold=-(-self.time_limit // 10))
 
     def reward(self, x_before, obs, target_now, control_dt):
         return -np.sum((obs["joint_pos"] - target_now) ** 2, axis=1)
