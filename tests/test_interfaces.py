@@ -555,3 +555,29 @@ class FlatShortEpisodeConformanceTest(test_utils.EnvironmentTestMixin, absltest.
 
     def make_action_sequence(self):
         yield from np.random.default_rng(0).uniform(0, 1, size=(60, 3))  # past the 25-step episode
+
+
+def test_a_gym_vector_env_copied_mid_episode_steps_on_identically():
+    import copy
+    import pickle
+
+    envs = gymnasium.make_vec(GYM_IDS["locomotion"], num_envs=2, vectorization_mode="vector_entry_point",
+                              stiffness=5000)
+    envs.reset(seed=0)
+    a = _actions(40, seed=6).reshape(20, 2, 3)
+    for action in a[:5]:
+        envs.step(action)
+    twins = [copy.deepcopy(envs), pickle.loads(pickle.dumps(envs))]
+    for action in a[5:]:
+        o, r, *rest = envs.step(action)
+        for twin in twins:
+            o2, r2, *rest2 = twin.step(action)
+            np.testing.assert_array_equal(r, r2)
+            for k in o:
+                np.testing.assert_array_equal(o[k], o2[k], err_msg=k)
+    # and their unseeded resets draw the same streams
+    o = envs.reset()[0]
+    for twin in twins:
+        o2 = twin.reset()[0]
+        for k in o:
+            np.testing.assert_array_equal(o[k], o2[k], err_msg=k)

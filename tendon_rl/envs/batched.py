@@ -212,7 +212,7 @@ class TendonLegEnv(EnvBase):
         return {"sim": self.sim.state.copy(), "observation": self._observation(),
                 "steps": self._steps.copy(), "diverged": self._diverged.copy(),
                 "targets": None if self._targets is None else self._targets.copy(),
-                "stiffness": self._stiffness[:, 0].copy(), "rngs": [r.bit_generator.state for r in self._rngs]}
+                "stiffness": self._stiffness[:, 0].copy(), "rngs": [_rng_state(r) for r in self._rngs]}
 
     def set_state(self, state: dict) -> None:
         """Continue from :meth:`get_state`'s ``state``. The next full reset (the one a
@@ -225,7 +225,7 @@ class TendonLegEnv(EnvBase):
         # mujoco.batch.Batch does not pickle: a copy (pickle, copy.deepcopy, a ParallelEnv
         # or collector worker) is a new env of the same arguments given this one's state,
         # so it steps on bit for bit, mid-episode, and its resets draw the same streams.
-        return (_copy_of, (self._init_args, self.get_state(), self._resuming))
+        return (_copy_of, (self._init_args, self.get_state(), self._resuming, self._rngs))
 
     def forward(self, *args, **kwargs) -> "TendonLegEnv":
         """``env()`` is a copy of ``env``. TorchRL's ParallelEnv and SerialEnv call what
@@ -244,7 +244,7 @@ class TendonLegEnv(EnvBase):
         self._targets = None if state["targets"] is None else state["targets"].copy()
         self._stiffness[:] = state["stiffness"][:, None]
         for r, st in zip(self._rngs, state["rngs"]):
-            r.bit_generator.state = st
+            _set_rng_state(r, st)
         self.sim.forward(np.arange(self.num_envs, dtype=np.int32), stage=_VEL)
         self._warnings = T.warning_count(self.sim.warning)
 
@@ -297,8 +297,21 @@ class TendonLegEnv(EnvBase):
         return obs, reward, done
 
 
-def _copy_of(args: dict, state: dict, resuming: dict | None) -> TendonLegEnv:
+def _rng_state(rng) -> dict:
+    # A Generator's (the env's own streams) or a RandomState's (the gymnasium vector env's)
+    return rng.bit_generator.state if isinstance(rng, np.random.Generator) else rng.get_state(legacy=False)
+
+
+def _set_rng_state(rng, state: dict) -> None:
+    if isinstance(rng, np.random.Generator):
+        rng.bit_generator.state = state
+    else:
+        rng.set_state(state)
+
+
+def _copy_of(args: dict, state: dict, resuming: dict | None, rngs: list) -> TendonLegEnv:
     env = TendonLegEnv(**args)
+    env._rngs = rngs  # the streams' kind (Generator or RandomState), their state set next
     env._restore(state)
     env._resuming = resuming
     return env
