@@ -262,7 +262,7 @@ def _figures(df: pd.DataFrame, summary: pd.DataFrame, out: Path) -> list[Path]:
                     err = np.vstack([g["mean"] - g["ci_lo"], g["ci_hi"] - g["mean"]]).clip(min=0)
                     ax.errorbar(x, g["mean"], yerr=err, marker="o", ms=4, capsize=3, lw=1.2,
                                 label=", ".join(p for p in (task, cond) if p) or None)
-                ax.set_xticks(range(len(ks)), [rp._fk(k) for k in ks], rotation=45 if len(ks) > 5 else 0)
+                ax.set_xticks(range(len(ks)), [rp.fk(k) for k in ks], rotation=45 if len(ks) > 5 else 0)
                 ax.set_title(_label(m, j), fontsize=9)
                 ax.set_xlabel("K (N/m)", fontsize=8)
                 ax.grid(alpha=0.3)
@@ -274,7 +274,7 @@ def _figures(df: pd.DataFrame, summary: pd.DataFrame, out: Path) -> list[Path]:
                            bbox_to_anchor=(0.5, -0.02 - 0.03 * math.ceil(len(labels) / 3)))
             fig.suptitle(f"{exp}: mean over runs and 95% bootstrap CI per stiffness")
             fig.tight_layout()
-            paths.append(rp._save_fig(fig, out / f"{exp}_vs_stiffness.png"))
+            paths.append(rp.save_fig(fig, out / f"{exp}_vs_stiffness.png"))
         # Curves: a panel per curve (and task and condition), one line per K
         cu = s[s["step"] >= 1]
         curves = sorted(set(zip(cu["metric"], cu["joint"], cu["task"], cu["condition"])))[:MAX_PANELS]
@@ -282,13 +282,13 @@ def _figures(df: pd.DataFrame, summary: pd.DataFrame, out: Path) -> list[Path]:
             ncol = min(3, len(curves))
             nrow = math.ceil(len(curves) / ncol)
             fig, axes = plt.subplots(nrow, ncol, figsize=(4.5 * ncol, 3.2 * nrow), squeeze=False)
-            colors = rp._k_colors(ks)
+            colors = rp.k_colors(ks)
             for ax, (m, j, task, cond) in zip(axes.flat, curves):
                 g0 = cu[(cu["metric"] == m) & (cu["joint"] == j) & (cu["task"] == task) & (cu["condition"] == cond)]
                 for k in ks:
                     g = g0[g0["stiffness"] == k].sort_values("step")
                     if len(g):
-                        ax.plot(g["step"], g["mean"], color=colors[k], lw=1.4, label=f"K = {rp._fk(k)}")
+                        ax.plot(g["step"], g["mean"], color=colors[k], lw=1.4, label=f"K = {rp.fk(k)}")
                         ax.fill_between(g["step"], g["ci_lo"], g["ci_hi"], color=colors[k], alpha=0.2, lw=0)
                 ax.set_title(_label(m, j) + "".join(f", {p}" for p in (task, cond) if p), fontsize=9)
                 ax.set_xlabel("step (episode, epoch...)", fontsize=8)
@@ -299,7 +299,7 @@ def _figures(df: pd.DataFrame, summary: pd.DataFrame, out: Path) -> list[Path]:
             axes.flat[0].legend(fontsize=7, title="stiffness (N/m)", title_fontsize=7)
             fig.suptitle(f"{exp}: mean curve over runs and 95% bootstrap CI band per stiffness")
             fig.tight_layout()
-            paths.append(rp._save_fig(fig, out / f"{exp}_curves.png"))
+            paths.append(rp.save_fig(fig, out / f"{exp}_curves.png"))
     return paths
 
 
@@ -324,20 +324,20 @@ def write_report(df: pd.DataFrame, runs: Sequence[Run], incomplete: Sequence[tup
     for exp in sorted(df["experiment"].unique()):
         e = df[df["experiment"] == exp]
         lines += [f"- `{exp}`: {e['run'].nunique()} seed(s) ({', '.join(str(s) for s in sorted(e['run'].unique()))}), "
-                  f"K = {', '.join(rp._fk(k) for k in sorted(e['stiffness'].unique()))} N/m, "
+                  f"K = {', '.join(rp.fk(k) for k in sorted(e['stiffness'].unique()))} N/m, "
                   f"task(s) {', '.join(sorted(e['task'].unique()))}"
                   + (f", conditions: {'; '.join(f'`{c}`' for c in sorted(e['condition'].unique()))}"
                      if (e["condition"] != "").any() else "")]
     lines += [""]
     lines += ["## Incomplete runs (not counted)", ""]
     if incomplete:
-        lines += rp._md_table(["run directory", "why"], [[f"`{_rel(p, root)}`", why] for p, why in incomplete])
+        lines += rp.md_table(["run directory", "why"], [[f"`{_rel(p, root)}`", why] for p, why in incomplete])
     else:
         lines += ["None: every run directory found has a complete metrics.json."]
     lines += [""]
     if duplicates:
         lines += ["## The same run twice (counted once)", ""]
-        lines += rp._md_table(["run directory", "the same run as (counted)"],
+        lines += rp.md_table(["run directory", "the same run as (counted)"],
                               [[f"`{_rel(p, root)}`", f"`{_rel(q, root)}`"] for p, q in duplicates]) + [""]
     lines += [f"## Results (mean ± std [{level:.0%} bootstrap CI] over runs, per stiffness)", ""]
     if (df["step"] >= 1).any():
@@ -349,9 +349,9 @@ def write_report(df: pd.DataFrame, runs: Sequence[Run], incomplete: Sequence[tup
             for task in sorted(e[e["condition"] == cond]["task"].unique()):
                 g = e[(e["condition"] == cond) & (e["task"] == task)]
                 head = f"### {exp}, task {task}" + (f", `{cond}`" if cond else "")
-                rows = [[r.metric, r.joint or "-", rp._fk(r.stiffness), int(r.n), rp._cell(r._asdict())]
+                rows = [[r.metric, r.joint or "-", rp.fk(r.stiffness), int(r.n), rp.cell(r._asdict())]
                         for r in g.sort_values(["metric", "joint", "stiffness"]).itertuples(index=False)]
-                lines += [head, ""] + rp._md_table(["metric", "joint", "K (N/m)", "n", "value"], rows) + [""]
+                lines += [head, ""] + rp.md_table(["metric", "joint", "K (N/m)", "n", "value"], rows) + [""]
     lines += ["## Figures", ""]
     for p in figs:
         what = ("each scalar metric against stiffness: mean over runs with its 95% bootstrap CI"

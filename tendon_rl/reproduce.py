@@ -42,9 +42,9 @@ from tendon_rl.config import ModelConfig, validate_model
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.files import write_atomic
-from tendon_rl.report import read_results, write_report
+from tendon_rl.report import REQUIRED_COLUMNS, read_results, write_report
 
-COLUMNS = ["experiment", "condition", "stiffness", "run", "task", "step", "joint", "metric", "value"]
+COLUMNS = list(REQUIRED_COLUMNS)
 MANIFEST = "experiment.json"
 BATCHES = "batches"
 # Options that change how an experiment is computed or shown, not its numbers.
@@ -207,7 +207,8 @@ def reproduce(cfg: DictConfig) -> pd.DataFrame:
     # One order whatever the batching, so that results.csv is the same file.
     results = pd.concat(parts, ignore_index=True).sort_values(["condition", "stiffness", "run"], kind="stable")
     write_atomic(out / "results.csv", results.to_csv(index=False))
-    write_report(results.reset_index(drop=True), out, title=f"{exp.name}: {exp.figure}")
+    write_report(results.reset_index(drop=True), out, title=f"{exp.name}: {exp.figure}",
+                 config=OmegaConf.to_container(cfg, resolve=True))
     skipped = f" ({done} of {len(plan)} batches were complete already)" if done else ""
     print(f"{exp.name}: {cfg.runs} runs x {len(cfg.stiffness)} stiffness values in "
           f"{time.perf_counter() - start:.1f} s{skipped} -> {out}/results.csv, report.md")

@@ -1,6 +1,9 @@
 """tendon_rl.report on synthetic tidy tables of known structure (real files, no mocks)."""
 
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -9,6 +12,8 @@ import pandas as pd
 import pytest
 
 from tendon_rl import report as rp
+
+ROOT = str(Path(__file__).resolve().parent.parent)
 
 KS = [0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0]
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -148,9 +153,13 @@ def test_paired_comparisons_structure_and_signs():
     comp = rp.paired_comparisons(pd.concat([sweep_table(), adaptation_table()]), n_boot=300)
     assert not comp.isna().any().any()
     sw = comp[comp.experiment == "stiffness_sweep"]
-    # each task: 8 K against K = 0 and 8 against K = 20000
-    assert len(sw) == 2 * 16
+    # each task: 8 K against K = 0 and the 7 others against K = 20000: K = 0 vs 20000 once
+    assert len(sw) == 2 * 15
     assert set(sw.b) == {"K=0", "K=20000"}
+    for task, g in sw.groupby("task"):
+        pairs = [frozenset((a, b)) for a, b in zip(g.a, g.b)]
+        assert len(set(pairs)) == len(pairs) == 15, task  # no pair as both a vs b and b vs a
+        assert ("K=20000", "K=0") in set(zip(g.a, g.b)) and ("K=0", "K=20000") not in set(zip(g.a, g.b))
     mid = sw[(sw.task == "p2p") & (sw.b == "K=0") & (sw.a == "K=4000")].iloc[0]
     assert mid.n == N_RUNS and mid.mean_diff == pytest.approx(-0.12, abs=0.01) and mid.ci_hi < 0
     assert mid.p_wilcoxon < 0.01
@@ -246,6 +255,12 @@ def test_write_report_not_testable_and_failing(tmp_path):
     assert "nan" not in text.lower()
     assert "**NOT TESTABLE**" in text and "not testable: needs at least 3 stiffness values" in text
     assert "p set to 1" in text  # n = 1 pair: Wilcoxon undefined, reported as 1
+    # n = 1: the value alone, no spread or interval shown as if it meant something
+    v = df[(df.stiffness == 7000) & (df.task == "p2p") & (df.joint == "mean") & (df.metric == "rmse")].value.item()
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 7000 | p2p |"))
+    assert line.endswith(f"| {v:.4g} (n = 1) |") and " ± " not in line and "[" not in line
+    comp = next(ln for ln in text.splitlines() if ln.startswith("| K=7000 |"))
+    assert "(n = 1, no CI)" in comp and not [ln for ln in text.splitlines() if ln.startswith("|") and " ± " in ln]
     assert {p.name for p in paths} >= {"report.md", "fig2_training_mse.png", "fig3_rmse.png"}
 
 
@@ -548,9 +563,11 @@ def test_claim5_not_testable_when_data_lacks():
 def test_write_report_ppo_section_figure_and_censored_k(tmp_path):
     df = ppo_table(diverged={20000.0: (1, 12)})  # one run at K = 20000 diverged after 12 episodes
     paths = rp.write_report(df, tmp_path, n_boot=200)
-    assert {p.name for p in paths} == {"report.md", "summary.csv", "comparisons.csv", "ppo.csv", "fig6_ppo.png"}
-    data = (tmp_path / "fig6_ppo.png").read_bytes()
-    assert data[:8] == PNG and len(data) > 5000
+    assert {p.name for p in paths} == {"report.md", "summary.csv", "comparisons.csv", "ppo.csv", "fig6_ppo.png",
+                                       "ppo_iqm.csv", "ppo_improvement.csv", "fig6_performance_profile.png"}
+    for fig in ("fig6_ppo.png", "fig6_performance_profile.png"):
+        data = (tmp_path / fig).read_bytes()
+        assert data[:8] == PNG and len(data) > 5000
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
     text = (tmp_path / "report.md").read_text()
     assert "nan" not in text.lower() and "inf" not in text.lower().replace("info", "")
@@ -594,3 +611,112 @@ def test_write_report_ppo_hand_made_table_and_other_experiments(tmp_path):
     extra = bad.iloc[[0]].assign(task="other")  # same (K, run, metric, episode), another task
     with pytest.raises(ValueError, match="more than one value per \\(stiffness, run, metric, episode\\)"):
         rp.ppo_summary(pd.concat([bad, extra], ignore_index=True))
+
+
+# ----------------------------------------------------------------------------- rliable aggregates (PPO)
+
+def test_iqm_against_a_hand_computation_and_rliable():
+    from rliable import metrics
+    from scipy import stats
+
+    x = np.array([9.0, 1.0, 5.0, 3.0, 7.0, 2.0, 8.0, 100.0])
+    point, lo, hi = rp.iqm_ci(x, n_boot=500, seed=4)
+    assert point == pytest.approx(np.mean([3.0, 5.0, 7.0, 8.0]))  # sorted 1 2 | 3 5 7 8 | 9 100
+    assert lo <= point <= hi and hi < 100
+    assert (point, lo, hi) == rp.iqm_ci(x, n_boot=500, seed=4) != rp.iqm_ci(x, n_boot=500, seed=5)
+    ten = np.arange(10.0) ** 2
+    assert rp.iqm_ci(ten, n_boot=50)[0] == pytest.approx(np.sort(ten)[2:8].mean())  # 25% of 10: 2 cut each end
+    assert rp.iqm_ci([4.0, 4.0])[1:] == (4.0, 4.0) and rp.iqm_ci([3.0]) == (3.0, 3.0, 3.0)
+    # the interval is scipy's bootstrap of rliable's own estimator, resample for resample
+    ref = stats.bootstrap((x,), lambda s: metrics.aggregate_iqm(s[:, None]), vectorized=False, n_resamples=500,
+                          method="percentile", rng=np.random.default_rng(4)).confidence_interval
+    assert (lo, hi) == pytest.approx((ref.low, ref.high), rel=1e-12)
+
+
+def test_probability_of_improvement_and_performance_profile_against_hand_computations():
+    from rliable import metrics
+    from scipy import stats
+
+    x, y = np.array([1.0, 2.0, 3.0]), np.array([2.0, 2.0, 0.0])
+    # 9 pairs: x > y in 5 (1>0, 2>0, 3>2, 3>2, 3>0), tied in 2 (2 = 2 twice)
+    point, lo, hi = rp.probability_of_improvement(x, y, n_boot=400, seed=2)
+    assert point == pytest.approx((5 + 0.5 * 2) / 9)
+    assert 0 <= lo <= point <= hi <= 1
+    ref = stats.bootstrap((x, y), lambda a, b: metrics.probability_of_improvement(a[:, None], b[:, None]),
+                          vectorized=False, paired=False, n_resamples=400, method="percentile",
+                          rng=np.random.default_rng(2)).confidence_interval
+    assert (lo, hi) == pytest.approx((ref.low, ref.high), rel=1e-12)
+    assert rp.probability_of_improvement(y, x, n_boot=50)[0] == pytest.approx(1 - point)
+    assert rp.probability_of_improvement([5.0, 6.0], [1.0, 2.0, 3.0], n_boot=50) == (1.0, 1.0, 1.0)
+
+    scores = np.array([0.5, 2.0, 4.0, 9.0])
+    taus = [0.0, 2.0, 3.0, 10.0]
+    prof, plo, phi = rp.performance_profile(scores, taus, n_boot=300, seed=1)
+    np.testing.assert_array_equal(prof, [1.0, 0.5, 0.5, 0.0])  # fraction of runs strictly above tau
+    assert (plo <= prof).all() and (prof <= phi).all() and phi[-1] == 0 and plo[0] == 1
+
+
+def test_ppo_report_has_the_rliable_aggregates_of_the_complete_runs(tmp_path):
+    from scipy import stats
+
+    df = ppo_table(n_runs=4, diverged={20000.0: (1, 12)})
+    rp.write_report(df, tmp_path, n_boot=300)
+    text = (tmp_path / "report.md").read_text()
+    assert "Aggregate metrics (rliable): interquartile mean" in text
+    d = df[df.metric == "displacement"]
+    final = d[d.step > 27].groupby(["stiffness", "run"]).value.mean()  # the last 3 of 30 episodes
+    iqm = pd.read_csv(tmp_path / "ppo_iqm.csv")
+    assert list(iqm.columns) == ["score", "stiffness", "n", "iqm", "ci_lo", "ci_hi"]
+    for k in PPO_KS:
+        runs = final.loc[k]  # run 3 at 20000 diverged after 12 episodes: not complete, no final value
+        assert len(runs) == (3 if k == 20000 else 4)
+        row = iqm[(iqm.score == "last10_displacement") & (iqm.stiffness == k)].iloc[0]
+        assert row.n == len(runs) and row.iqm == pytest.approx(stats.trim_mean(runs.to_numpy(), 0.25))
+        assert row.ci_lo <= row.iqm <= row.ci_hi
+        assert f"| {int(k)} | {len(runs)} | {row.iqm:.4g} [{row.ci_lo:.4g}, {row.ci_hi:.4g}] |" in text
+    poi = pd.read_csv(tmp_path / "ppo_improvement.csv")
+    assert len(poi) == 2 * 6  # 4 K values: 6 pairs, each once, per score
+    assert set(zip(poi.a, poi.b)) == {(a, b) for i, a in enumerate(PPO_KS) for b in PPO_KS[i + 1:]}
+    mid_vs_0 = poi[(poi.score == "last10_displacement") & (poi.a == 0) & (poi.b == 2000)].iloc[0]
+    assert mid_vs_0.p_a_over_b == 0.0  # every mid-range run ends above every K = 0 run
+    assert "| 0 | 2000 | 4, 4 | 0 [0, 0] |" in text
+    assert "fig6_performance_profile.png" in text and "Fig. 6 (rliable): performance profile" in text
+    again = tmp_path / "again"
+    rp.write_report(df, again, n_boot=300)
+    assert (again / "report.md").read_text() == text  # seeded: the same table, the same report
+
+
+def test_fig5_draws_the_configured_success_threshold(tmp_path):
+    from tendon_rl.report.locomotion_g2p import success_threshold
+
+    assert success_threshold({"locomotion": {"threshold": 2.5, "exploitation": 16}, "g2p": {"epochs": 3}}) == 2.5
+    assert success_threshold({"g2p": {"epochs": 3}}) is None and success_threshold({}) is None
+    df = locomotion_table(n_runs=4)
+    rp.write_report(df, tmp_path / "a", n_boot=50, config={"locomotion": {"threshold": 2.5}, "runs": 4})
+    assert "dashed: the success threshold the experiment was run with, 2.5 m" in (tmp_path / "a/report.md").read_text()
+    rp.write_report(df, tmp_path / "b", n_boot=50)
+    assert "the success threshold was not recorded, none drawn" in (tmp_path / "b/report.md").read_text()
+    # the command reads the record reproduce leaves beside results.csv
+    df.to_csv(tmp_path / "results.csv", index=False)
+    (tmp_path / "experiment.json").write_text('{"experiment": "locomotion_g2p", "config": {"locomotion": '
+                                              '{"threshold": 4.0}}}')
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.report", str(tmp_path / "results.csv"), str(tmp_path / "c")],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ROOT})
+    assert p.returncode == 0, p.stderr
+    assert "run with, 4 m" in (tmp_path / "c/report.md").read_text()
+
+
+def test_the_report_command_imports_no_simulation_or_learning(tmp_path):
+    df = pd.concat([sweep_table(n_runs=2, epochs=3), locomotion_table(n_runs=3), ppo_table(n_runs=2, episodes=5)])
+    df.to_csv(tmp_path / "results.csv", index=False)
+    # what the package itself imports (its gymnasium ids) is not the report's
+    code = ("import runpy, sys; import tendon_rl; before = set(sys.modules); "
+            "sys.argv = ['report', sys.argv[1], sys.argv[2]]; "
+            "runpy.run_module('tendon_rl.report', run_name='__main__'); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'mujoco', 'torchrl', 'dm_control') "
+            "or m not in before and m.startswith(('tendon_rl.envs', 'tendon_rl.algos', 'tendon_rl.experiments'))))")
+    p = subprocess.run([sys.executable, "-c", code, str(tmp_path / "results.csv"), str(tmp_path / "out")],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ROOT})
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "out" / "fig6_performance_profile.png").exists() and (tmp_path / "out" / "report.md").exists()
