@@ -12,8 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from rliable import metrics as rliable_metrics
 from scipy import stats
 
+from tendon_rl.report.fmt import ci_text, p_text
 from tendon_rl.report.schema import CELL_KEYS, validate_results
 
 
@@ -181,8 +183,6 @@ class Diff:
 
     def text(self) -> str:
         """'[lo, hi] (n = N, Wilcoxon p = P; note)', the CI left out at n = 1."""
-        from tendon_rl.report.fmt import ci_text, p_text
-
         return (f"{ci_text(self.ci_lo, self.ci_hi, self.n)} (n = {self.n}, Wilcoxon {p_text(self.p)}"
                 + (f"; {self.note}" if self.note else "") + ")")
 
@@ -206,22 +206,13 @@ def compare(a: np.ndarray, b: np.ndarray, n_boot: int, level: float, seed: int) 
 # bootstrap over runs (two samples: each resampled on its own), done here with a seed.
 # --------------------------------------------------------------------------------------
 
-def _rliable_metrics():
-    """rliable.metrics, imported when a learning-curve aggregate is computed (it pulls in no
-    more than scipy, but is needed only by the PPO report)."""
-    from rliable import metrics
-
-    return metrics
-
-
 def iqm_ci(values, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
     """Interquartile mean of one K's runs (rliable's ``aggregate_iqm``: the mean of the
     middle 50 %, the 25 % trimmed mean) and its stratified-bootstrap percentile CI.
     ``(iqm, iqm, iqm)`` for a single value or constant values."""
     arr = _as_1d(values)
     _check(level, n_boot)
-    metrics = _rliable_metrics()
-    point = float(metrics.aggregate_iqm(arr[:, None]))
+    point = float(rliable_metrics.aggregate_iqm(arr[:, None]))
     if arr.size == 1 or np.all(arr == arr[0]):
         return point, point, point
     lo, hi = _percentile((arr,), lambda x, axis=-1: stats.trim_mean(x, 0.25, axis=axis), n_boot, level, seed)
@@ -235,8 +226,7 @@ def probability_of_improvement(x, y, n_boot: int = 2000, level: float = 0.95,
     of the two samples resampled independently (rliable's stratified independent bootstrap)."""
     x, y = _as_1d(x), _as_1d(y)
     _check(level, n_boot)
-    metrics = _rliable_metrics()
-    point = float(metrics.probability_of_improvement(x[:, None], y[:, None]))
+    point = float(rliable_metrics.probability_of_improvement(x[:, None], y[:, None]))
 
     def poi(a, b, axis=-1):  # the same statistic, vectorised over resamples
         gt = (a[..., :, None] > b[..., None, :]).mean(axis=(-2, -1))
