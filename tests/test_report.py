@@ -429,6 +429,11 @@ def test_write_report_locomotion_section_figure_and_no_successful_run(tmp_path):
     line = next(ln for ln in text.splitlines() if ln.startswith("| 1000 |"))
     assert "| 8 | 7 | 0.875 [" in line and "(n = 7)" in line
     assert "No successful run at K = 20000 N/m" in text
+    one = locomotion_table(n_runs=4, ks=[0.0], success={0.0: 1})
+    rp.write_report(one, tmp_path / "one", n_boot=50)
+    line = next(ln for ln in (tmp_path / "one/report.md").read_text().splitlines() if ln.startswith("| 0 |"))
+    energy = one[(one.run == 0) & (one.metric == "energy")].value.item()
+    assert f"| {energy:.4g} (n = 1) |" in line and line.count("(n = 1)") == 2  # reward and energy, once each
     assert "no successful run at K = 20000 N/m, left out of (b) and (c)" in text  # caption
     assert "](fig5_locomotion.png)" in text
     assert "### Claim 4 (Fig. 5): **HOLDS**" in text

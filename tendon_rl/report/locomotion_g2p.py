@@ -238,7 +238,8 @@ def _table(loc: pd.DataFrame, level: float) -> list[str]:
         row = [fk(k), n, n_succ, f"{num(sr['mean'])} [{num(sr['ci_lo'])}, {num(sr['ci_hi'])}]"]
         for q in ("reward_successful", "energy_successful"):
             if q in g.index:
-                row.append(f"{cell(g.loc[q])} (n = {int(g.loc[q, 'n'])})")
+                m = int(g.loc[q, "n"])
+                row.append(cell(g.loc[q]) + (f" (n = {m})" if m > 1 else ""))  # cell() says n = 1 itself
             else:
                 row.append("no successful run" if n_succ == 0 else "no value")
         row.append(cell(g.loc["exploration_attempts"]) if "exploration_attempts" in g.index else "-")

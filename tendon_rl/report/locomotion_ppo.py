@@ -351,7 +351,7 @@ def _table(ppo: pd.DataFrame, episodes: Sequence[int], level: float) -> list[str
         for q in ("last_displacement", "last_displacement_m", "last10_displacement", "auc_displacement"):
             if q in g.index:
                 m = int(g.loc[q, "n"])
-                row.append(cell(g.loc[q]) + ("" if m == n_complete else f" (n = {m})"))
+                row.append(cell(g.loc[q]) + ("" if m in (1, n_complete) else f" (n = {m})"))
             else:
                 row.append("no complete run" if n_complete == 0 else "no value")
         row.append(f"{n_reached}/{n} [{num(rr['ci_lo'], 3)}, {num(rr['ci_hi'], 3)}]")
