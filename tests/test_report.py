@@ -210,6 +210,11 @@ def test_claims_only_for_present_experiments_and_not_testable_when_data_lacks():
     # one task only: 2a decides, 2b is not testable
     one_task = claims_by_id(sweep_table(n_runs=5, tasks=("p2p",)))["2"]
     assert one_task.verdict == rp.HOLDS and one_task.checks[1].verdict == rp.NOT_TESTABLE
+    # one run: 2a's rule is a confidence interval, which one run does not give; 2b compares means
+    one_run = claims_by_id(sweep_table(n_runs=1))["2"]
+    assert one_run.checks[0].verdict == rp.NOT_TESTABLE and "needs at least 2 runs" in one_run.checks[0].reason
+    assert one_run.checks[1].verdict == rp.HOLDS and one_run.verdict == rp.HOLDS
+    assert claims_by_id(sweep_table(n_runs=1, rmse_mode="cyc_stronger"))["2"].checks[1].verdict == rp.FAILS
     only_aa = adaptation_table(n_runs=3)
     only_aa = only_aa[only_aa.condition == "A_A"]
     assert claims_by_id(only_aa)["3"].verdict == rp.NOT_TESTABLE

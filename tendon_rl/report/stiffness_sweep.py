@@ -108,6 +108,7 @@ def _claim2(ctx: Context) -> Claim:
 
     ev_a, ok_a, rel = [f"mid-range K: {', '.join(fk(k) for k in mid)} N/m; lowest K {fk(k_lo)}, "
                        f"highest K {fk(k_hi)}"], True, {}
+    single = []
     for task in ordered(r["task"].unique(), TASK_ORDER):
         t = r[r["task"] == task]
         wide = t.pivot_table(index="run", columns="stiffness", values="value", aggfunc="first")
@@ -118,6 +119,12 @@ def _claim2(ctx: Context) -> Claim:
             ok_a = False
             continue
         midv = wide[mid].mean(axis=1).to_numpy()
+        if len(wide) == 1:  # one run: a "CI entirely below 0" would be the run itself, [d, d]
+            single.append(task)
+            low = float(wide[k_lo].iloc[0])
+            rel[task] = (low - float(midv[0])) / low if low != 0 else 0.0
+            ev_a.append(f"{task}: 1 run has RMSE at all of these K values; no confidence interval")
+            continue
         task_ok = True
         for end_name, k_end in (("lowest", k_lo), ("highest", k_hi)):
             c = compare(midv, wide[k_end].to_numpy(), ctx.n_boot, ctx.level, ctx.seed)
@@ -129,7 +136,11 @@ def _claim2(ctx: Context) -> Claim:
             if end_name == "lowest":
                 rel[task] = (c.mean_b - c.mean_a) / c.mean_b if c.mean_b != 0 else 0.0
         ok_a &= task_ok
-    chk_a = Check("2a", st_a, rule_a, verdict(ok_a), ev_a)
+    if single and ok_a:
+        chk_a = untestable("2a", st_a, rule_a, f"needs at least 2 runs with RMSE at every K compared (its rule is "
+                           f"a confidence interval); {', '.join(single)}: 1 run")
+    else:
+        chk_a = Check("2a", st_a, rule_a, verdict(ok_a), ev_a)
     if "p2p" in rel and "cyclical" in rel:
         chk_b = Check("2b", st_b, rule_b, verdict(rel["p2p"] > rel["cyclical"]),
                       [f"relative improvement vs K = {fk(k_lo)}: p2p {pct(rel['p2p'])}, "
