@@ -581,3 +581,9 @@ def test_a_gym_vector_env_copied_mid_episode_steps_on_identically():
         o2 = twin.reset()[0]
         for k in o:
             np.testing.assert_array_equal(o[k], o2[k], err_msg=k)
+
+
+@pytest.mark.parametrize("time_limit", [0, -1.0, float("nan"), "long"])
+def test_a_bad_time_limit_is_one_line_naming_it(time_limit):
+    with pytest.raises(ValueError, match=r"time_limit must be a number of seconds > 0 \(or inf\); got"):
+        domain.SUITE["cyclical"](time_limit=time_limit)

@@ -233,8 +233,11 @@ def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
     control_dt = physics.timestep() * n_sub_steps
     steps = spec.time_limit
     if time_limit is not None:
-        t = float(time_limit)
-        if not t > 0:
+        try:
+            t = float(time_limit)
+        except (TypeError, ValueError):
+            t = float("nan")
+        if not t > 0:  # NaN too
             raise ValueError(f"time_limit must be a number of seconds > 0 (or inf); got {time_limit!r}")
         # dm_control ends an episode at the first step >= time_limit / control timestep.
         steps = None if t == float("inf") else max(1, math.ceil(t / control_dt - 1e-9))
