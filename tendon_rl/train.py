@@ -27,7 +27,7 @@ from tendon_rl.files import write_atomic
 CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
 # Metrics that measure the machine, not the run: kept apart in the record's "timing",
 # so that records of the same run compare equal wherever it ran.
-TIMING = ("steps_per_second", "frames_per_second")
+TIMING = ("seconds", "steps_per_second", "frames_per_second")
 
 
 def write_json(path: Path, data) -> None:

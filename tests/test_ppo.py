@@ -117,3 +117,57 @@ def test_the_collection_policy_is_the_actor_bit_for_bit():
         collector.shutdown()
     for key in ("loc", "scale", "action", "action_log_prob", ("next", "observation")):
         assert torch.equal(batches[0][key], batches[1][key]), key
+
+
+def test_ctrl_c_saves_a_checkpoint_after_the_update_under_way_and_the_resumed_run_is_bit_identical(tmp_path):
+    """A real SIGINT mid-training, with no periodic checkpoint due: the training stops after
+    the update it was in, saved there; resumed, it ends exactly as uninterrupted."""
+    import os
+    import signal
+
+    cfg = PPOConfig(total_steps=1280, rollout=256)
+    whole = PPO(cfg, [0.0, 5000.0], [0, 1])
+    returns = whole.train(progress=False)
+
+    def ctrl_c(update, logs):
+        if update == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    ckpt = tmp_path / "checkpoint.pt"
+    with pytest.raises(KeyboardInterrupt):
+        PPO(cfg, [0.0, 5000.0], [0, 1]).train(progress=False, log=ctrl_c, checkpoint=ckpt, checkpoint_every_s=3600)
+    saved = torch.load(ckpt, weights_only=False)
+    assert saved["update"] == 3 and saved["seconds"] > 0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Python's again
+    resumed = PPO(cfg, [0.0, 5000.0], [0, 1])
+    assert resumed.train(progress=False, checkpoint=ckpt) == returns
+    for p, q in zip(whole.params, resumed.params):
+        assert torch.equal(p, q)
+    assert resumed.seconds_before == saved["seconds"]
+
+
+def test_progress_counts_env_steps_and_shows_the_displacement_in_metres(capsys):
+    ppo = PPO(SHORT, [5000.0], [0])
+    returns = ppo.train(progress=True)
+    err = capsys.readouterr().err
+    assert "1.02k/1.02k" in err and "step/s" in err  # 4 updates of 256 env steps, and the rate
+    shown = float(err.rsplit("displacement=", 1)[1].split(" m", 1)[0])  # the last episode, metres
+    assert shown == pytest.approx(returns[0][-1] * ppo.control_dt, abs=0.005)
+
+
+def test_a_diverging_run_gets_a_diverged_row_and_no_displacement_for_its_diverged_episodes():
+    """K = 1e6 with the published Euler integrator diverges; its neighbour in the batch
+    trains on, and the experiment's rows say which run diverged, as G2P's do."""
+    from omegaconf import OmegaConf
+
+    from tendon_rl.experiments import locomotion_ppo
+
+    cfg = OmegaConf.create({"ppo": OmegaConf.structured(PPOConfig(total_steps=1024, rollout=256)),
+                            "stiffness": [5000.0, 1e6], "seed": 0, "progress": False, "checkpoint_s": 60.0,
+                            "model": {}})
+    rows = locomotion_ppo.run(cfg, [0])
+    by_k = {k: [r for r in rows if r["stiffness"] == k] for k in (5000.0, 1e6)}
+    assert [r["metric"] for r in by_k[5000.0]] == ["displacement", "displacement_m"]  # one whole episode
+    diverged = [r for r in by_k[1e6] if r["metric"] == "diverged"]
+    assert len(diverged) == 1 and diverged[0]["value"] == 1.0 and diverged[0]["step"] == 0
+    assert all(np.isfinite(r["value"]) for r in rows)

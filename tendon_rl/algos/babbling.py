@@ -14,13 +14,14 @@ from tensordict.nn import TensorDictModuleBase
 from tendon_rl import seeding
 
 P_JUMP = 0.01
+MUSCLES = 3
+CHUNK = 1000  # babbling samples per simulation in one collected batch (at most)
 
 
-def babbling_signal(rng: np.random.Generator, n_samples: int, n_muscles: int = 3,
-                    p_jump: float = P_JUMP) -> np.ndarray:
-    """``[n_samples, n_muscles]`` activations in [0, 1) from the generator ``rng``."""
-    jumps = rng.random((n_samples, n_muscles)) < p_jump
-    levels = rng.random((n_samples, n_muscles))
+def babbling_signal(rng: np.random.Generator, n_samples: int, p_jump: float = P_JUMP) -> np.ndarray:
+    """``[n_samples, 3]`` activations in [0, 1) from the generator ``rng``."""
+    jumps = rng.random((n_samples, MUSCLES)) < p_jump
+    levels = rng.random((n_samples, MUSCLES))
     # Index of the latest jump at or before each sample (-1 before the first).
     last = np.maximum.accumulate(np.where(jumps, np.arange(n_samples)[:, None], -1), axis=0)
     held = np.take_along_axis(levels, np.maximum(last, 0), axis=0)
@@ -49,12 +50,12 @@ class ReplayPolicy(TensorDictModuleBase):
         return td
 
 
-def babbling_policy(num_envs: int, horizon: int, seed=0, n_muscles: int = 3, p_jump: float = P_JUMP) -> ReplayPolicy:
+def babbling_policy(num_envs: int, horizon: int, seed, p_jump: float = P_JUMP) -> ReplayPolicy:
     """Each of ``num_envs`` simulations babbles its own ``horizon``-sample signal, drawn
     from its stream (``seed``: one integer, or one per simulation, as in
     :func:`tendon_rl.seeding.generators`), replayed from the start of every episode."""
     rngs = seeding.generators(seed, num_envs, seeding.BABBLING)
-    return ReplayPolicy(np.stack([babbling_signal(r, horizon, n_muscles, p_jump) for r in rngs]))
+    return ReplayPolicy(np.stack([babbling_signal(r, horizon, p_jump) for r in rngs]))
 
 
 class BabblingCollector:
@@ -63,18 +64,17 @@ class BabblingCollector:
     A TorchRL ``Collector`` drives :func:`babbling_policy` on the batched ``babble`` env
     (the ``air`` body), one simulation per run; stiffness and seed are per run, so runs
     at different K with the same seed babble the same activations (paired runs).
-    Iterating yields one TensorDict ``[runs, samples - discard]`` per babbling session:
+    Iterating yields one TensorDict ``[runs, samples - discard]``, the babbling session:
     ``kinematics`` (finite differences of the angle trace, see
     :func:`tendon_rl.targets.kinematics`), ``activation`` (applied during the step that
     led to that posture), ``joint_pos`` and ``diverged`` (per sample: the simulation had
     diverged by then; ``data["diverged"].any(-1)`` flags the runs).
 
-        for data in BabblingCollector(stiffness=[0, 7000], seeds=[0, 0], sessions=1):
-            ...
+        data = next(iter(BabblingCollector(stiffness=[0, 7000], seeds=[0, 0])))
     """
 
-    def __init__(self, stiffness, seeds, samples: int = 18000, discard: int = 200, sessions: int = 1,
-                 chunk: int = 1000, p_jump: float = P_JUMP, progress: bool = True, **model_options):
+    def __init__(self, stiffness, seeds, samples: int = 18000, discard: int = 200, p_jump: float = P_JUMP,
+                 progress: bool = True, **model_options):
         from torchrl.collectors import Collector
         from torchrl.envs import StepCounter, TransformedEnv
 
@@ -83,15 +83,15 @@ class BabblingCollector:
         self.runs = len(seeds)
         if discard >= samples:
             raise ValueError(f"discard must be < samples; got discard={discard}, samples={samples}")
-        self.samples, self.discard, self.sessions, self.progress = samples, discard, sessions, progress
+        self.samples, self.discard, self.progress = samples, discard, progress
         env = make_env("babble", stiffness=stiffness, num_envs=self.runs, seed=list(seeds), **model_options)
         self.dt = env.control_dt
         # Chunks that divide the session, so each session is exactly `samples` long.
-        self.chunk = max(d for d in range(1, min(chunk, samples) + 1) if samples % d == 0)
+        self.chunk = max(d for d in range(1, min(CHUNK, samples) + 1) if samples % d == 0)
         self.policy = babbling_policy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump)
         self.collector = Collector(TransformedEnv(env, StepCounter()), self.policy,
                                    frames_per_batch=self.runs * self.chunk,
-                                   total_frames=self.runs * samples * sessions,
+                                   total_frames=self.runs * samples,
                                    auto_register_policy_transforms=False)
 
     def __iter__(self):
@@ -100,25 +100,24 @@ class BabblingCollector:
         from tendon_rl.targets import kinematics
 
         batches = iter(self.collector)
-        for _ in range(self.sessions):
-            q, a, div = [], [], []
-            for _ in tqdm(range(self.samples // self.chunk), desc="babbling", unit="chunk",
-                          disable=not self.progress, leave=False):
-                b = next(batches)
-                q.append(b["next", "joint_pos"].numpy())
-                a.append(b["action"].numpy())
-                div.append(b["next", "diverged"][..., 0].numpy())
-            q, a = np.concatenate(q, axis=1), np.concatenate(a, axis=1)
-            # A run that diverged once stays flagged: its later babbling is another episode.
-            div = np.logical_or.accumulate(np.concatenate(div, axis=1), axis=1)
-            k = kinematics(q, self.dt)[:, self.discard:]
-            yield TensorDict(
-                {"kinematics": torch.as_tensor(k, dtype=torch.float32),
-                 "activation": torch.as_tensor(a[:, self.discard:], dtype=torch.float32),
-                 "joint_pos": torch.as_tensor(q[:, self.discard:], dtype=torch.float32),
-                 "diverged": torch.as_tensor(div[:, self.discard:])},
-                batch_size=[self.runs, self.samples - self.discard],
-            )
+        q, a, div = [], [], []
+        for _ in tqdm(range(self.samples // self.chunk), desc="babbling", unit="chunk",
+                      disable=not self.progress, leave=False):
+            b = next(batches)
+            q.append(b["next", "joint_pos"].numpy())
+            a.append(b["action"].numpy())
+            div.append(b["next", "diverged"][..., 0].numpy())
+        q, a = np.concatenate(q, axis=1), np.concatenate(a, axis=1)
+        # A run that diverged once stays flagged: its later babbling is another episode.
+        div = np.logical_or.accumulate(np.concatenate(div, axis=1), axis=1)
+        k = kinematics(q, self.dt)[:, self.discard:]
+        yield TensorDict(
+            {"kinematics": torch.as_tensor(k, dtype=torch.float32),
+             "activation": torch.as_tensor(a[:, self.discard:], dtype=torch.float32),
+             "joint_pos": torch.as_tensor(q[:, self.discard:], dtype=torch.float32),
+             "diverged": torch.as_tensor(div[:, self.discard:])},
+            batch_size=[self.runs, self.samples - self.discard],
+        )
 
     def shutdown(self):
         self.collector.shutdown()

@@ -19,6 +19,7 @@ from torchrl.envs import StepCounter, TransformedEnv
 from tqdm import tqdm
 
 from tendon_rl.algos.babbling import P_JUMP, babbling_policy
+from tendon_rl.algos.common import Episodes, logger
 from tendon_rl.algos.registry import register
 from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env
@@ -49,32 +50,29 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     chunk = max(d for d in range(1, min(cfg.algo.chunk, steps) + 1) if steps % d == 0)
     collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,
                           auto_register_policy_transforms=False)
-    running = np.zeros(n)
-    returns, diverged, total_reward, frames = [], 0, 0.0, 0
+    episodes, total_reward, frames = Episodes(n), 0.0, 0
     start = time.perf_counter()
-    with tqdm(total=n * steps, unit="step", desc=f"random on {cfg.task}", leave=False) as bar:
+    with logger(cfg, run_dir, name=f"random_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log, \
+            tqdm(total=n * steps, unit="step", desc=f"random on {cfg.task}", leave=False) as bar:
         for batch in collector:
-            reward = batch["next", "reward"][..., 0].numpy().astype(np.float64)
-            done = batch["next", "done"][..., 0].numpy()
-            diverged += int(batch["next", "diverged"][..., 0].numpy()[done].sum())
-            total_reward += reward.sum()
-            for t in range(chunk):
-                running += reward[:, t]
-                for i in np.flatnonzero(done[:, t]):
-                    returns.append(running[i])
-                    running[i] = 0.0
+            episodes.add(batch)
+            total_reward += batch["next", "reward"][..., 0].numpy().astype(np.float64).sum()
             frames += n * chunk
             bar.update(n * chunk)
-    collector.shutdown()
-    elapsed = time.perf_counter() - start
-    return {
-        "episodes": len(returns),
-        "episode_return_mean": float(np.mean(returns)) if returns else None,
-        "mean_reward": total_reward / frames,
-        "diverged_episodes": diverged,
-        "steps": frames,
-        "steps_per_second": frames / elapsed,
-    }
+            log.log({"train/mean_reward": total_reward / frames}, step=frames)
+        collector.shutdown()
+        elapsed = time.perf_counter() - start
+        returns = episodes.in_order
+        metrics = {
+            "episodes": len(returns),
+            "episode_return_mean": float(np.mean(returns)) if returns else None,
+            "mean_reward": total_reward / frames,
+            "diverged_episodes": int(sum(map(sum, episodes.diverged))),
+            "steps": frames,
+            "steps_per_second": frames / elapsed,
+        }
+        log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
+    return metrics
 
 
 register("random", RandomConfig, run)

@@ -32,6 +32,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm import tqdm
 
 from tendon_rl import seeding
+from tendon_rl.algos.common import logger, single_threaded
 from tendon_rl.algos.registry import register
 from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env
@@ -128,18 +129,13 @@ def _finite(x) -> float | None:
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     check_config(cfg)
-    # Small networks next to MuJoCo's own threads: torch's intra-op threads only spin
-    # against the simulation and other work (measured on 2 cores under load: a
-    # 256x256 update took 12 ms on one thread and 550 ms on two).
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        return _train(cfg)
-    finally:
-        torch.set_num_threads(threads)
+    with single_threaded(), logger(cfg, run_dir, name=f"sac_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
+        metrics = _train(cfg, log)
+        log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
+        return metrics
 
 
-def _train(cfg: DictConfig) -> dict:
+def _train(cfg: DictConfig, log) -> dict:
     a = cfg.algo
     rng = seeding.generators(cfg.seed, 1, seeding.POLICY)[0]
     # Network init, action sampling, random frames and buffer sampling use torch's global generator.
@@ -190,6 +186,8 @@ def _train(cfg: DictConfig) -> dict:
                 target_update.step()
                 updates += 1
             last = out.detach()
+            log.log({f"train/{k}": float(last[k]) for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha")}
+                    | {"train/episodes": len(returns)}, step=frames)
             bar.set_postfix(q=f"{last['loss_qvalue'].item():.3g}", alpha=f"{last['alpha'].item():.3g}")
     collector.shutdown()
     elapsed = time.perf_counter() - start

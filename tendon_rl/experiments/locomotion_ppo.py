@@ -20,9 +20,14 @@ def run(cfg, runs, checkpoint=None) -> list[dict]:
     ppo = PPO(cfg.ppo, [k for k, _ in members], [run_seed(cfg.seed, i) for _, i in members], **cfg.model)
     returns = ppo.train(progress=cfg.progress, checkpoint=checkpoint, checkpoint_every_s=cfg.checkpoint_s)
     rows = []
-    for (k, i), episodes in zip(members, returns):
+    for (k, i), episodes, diverged in zip(members, returns, ppo.episodes.diverged):
         base = dict(experiment=NAME, condition="", stiffness=k, run=i, task="locomotion", joint="")
-        for e, ret in enumerate(episodes, start=1):
-            rows.append(dict(base, step=e, metric="displacement", value=0.01 * ret))
-            rows.append(dict(base, step=e, metric="displacement_m", value=ret * ppo.control_dt))
+        # As G2P's: a run whose simulation diverged gets a diverged row; its diverged
+        # episodes (cut short, reward 0 after the divergence) have no displacement.
+        if any(diverged):
+            rows.append(dict(base, step=0, metric="diverged", value=1.0))
+        for e, (ret, bad) in enumerate(zip(episodes, diverged), start=1):
+            if not bad:
+                rows.append(dict(base, step=e, metric="displacement", value=0.01 * ret))
+                rows.append(dict(base, step=e, metric="displacement_m", value=ret * ppo.control_dt))
     return rows

@@ -20,7 +20,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from tendon_rl import targets, tracking  # noqa: E402
+from tendon_rl import targets  # noqa: E402
+from tendon_rl.algos.common import logger  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P, G2PConfig, check_config  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.algos.registry import register  # noqa: E402
@@ -98,35 +99,31 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         check_config(c)
     except ConfigError as e:
         raise ConfigError(f"algo.{e}") from None
-    wandb_run = tracking.start(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}")
-    g2p = G2P(c, [cfg.seed], **cfg.model)
-    g2p.babble([cfg.stiffness])
-    curves = g2p.fit()
-    if cfg.task == "walk":
-        metrics = walk(cfg, run_dir, g2p, curves)
-        if wandb_run is not None:
-            wandb_run.summary.update({f"eval/{k}": v for k, v in metrics.items() if not isinstance(v, list)})
-            wandb_run.finish()
-        return metrics
-    n = c.attempt_samples
-    attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [cfg.stiffness], "cyclical attempt"),
-                "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [cfg.stiffness], "p2p attempt")}
-    metrics = {"diverged": bool(g2p.diverged[0]),
-               "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
-    model = make_model("air", cfg.stiffness, **cfg.model)
-    for task, rec in attempts.items():
-        err = g2p.rmse(rec)[0]
-        metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
-        record_trajectory(run_dir / f"attempt_{task}.rrd", model, rec["joint_pos"][0].numpy(), dt=g2p.dt,
-                          activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
-                          tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
-                          name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}")
-    _figures(run_dir, curves, attempts, g2p.dt)
-    if wandb_run is not None:
-        for e, (tr, va) in enumerate(zip(metrics["train_mse"], metrics["val_mse"])):
-            wandb_run.log({"train/mse": tr, "train/val_mse": va, "epoch": e + 1})
-        wandb_run.summary.update({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
-        wandb_run.finish()
+    with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
+        g2p = G2P(c, [cfg.seed], **cfg.model)
+        g2p.babble([cfg.stiffness])
+        curves = g2p.fit()
+        for e, (tr, va) in enumerate(zip(curves["train_mse"][0], curves["val_mse"][0])):
+            log.log({"train/mse": float(tr), "train/val_mse": float(va), "epoch": e + 1})
+        if cfg.task == "walk":
+            metrics = walk(cfg, run_dir, g2p, curves)
+            log.summary({f"eval/{k}": v for k, v in metrics.items() if not isinstance(v, list)})
+            return metrics
+        n = c.attempt_samples
+        attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [cfg.stiffness], "cyclical attempt"),
+                    "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [cfg.stiffness], "p2p attempt")}
+        metrics = {"diverged": bool(g2p.diverged[0]),
+                   "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
+        model = make_model("air", cfg.stiffness, **cfg.model)
+        for task, rec in attempts.items():
+            err = g2p.rmse(rec)[0]
+            metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
+            record_trajectory(run_dir / f"attempt_{task}.rrd", model, rec["joint_pos"][0].numpy(), dt=g2p.dt,
+                              activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
+                              tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
+                              name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}")
+        _figures(run_dir, curves, attempts, g2p.dt)
+        log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
     return metrics
 
 

@@ -21,6 +21,8 @@ from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs.tasks import PHYSICS_DT
 from tendon_rl.errors import ConfigError
 
+OPEN_LOOP_CHUNK = 500  # samples per simulation in one collected batch of an attempt (at most)
+
 
 @dataclass
 class G2PConfig:
@@ -72,7 +74,7 @@ def check_config(c) -> None:
 
 
 def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
-              chunk: int = 500, **model_options) -> TensorDict:
+              **model_options) -> TensorDict:
     """Play ``[N, T, 3]`` activations open-loop on the ``air`` body from the initial pose.
 
     One batched simulation, driven by a TorchRL ``Collector``; returns ``[N, T]`` with
@@ -86,7 +88,7 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
 
     n, T = activations.shape[:2]
     env = make_env("babble", stiffness=stiffness, num_envs=n, seed=list(seeds), **model_options)
-    chunk = max(d for d in range(1, min(chunk, T) + 1) if T % d == 0)
+    chunk = max(d for d in range(1, min(OPEN_LOOP_CHUNK, T) + 1) if T % d == 0)
     collector = Collector(TransformedEnv(env, StepCounter()), ReplayPolicy(activations),
                           frames_per_batch=n * chunk, total_frames=n * T,
                           auto_register_policy_transforms=False)

@@ -7,35 +7,33 @@ on the ``locomotion`` task, then one deterministic evaluation episode recorded t
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import numpy as np
 import torch
 
+from tendon_rl.algos.common import logger
 from tendon_rl.algos.ppo.config import PPOConfig
 from tendon_rl.algos.ppo.trainer import PPO
 from tendon_rl.algos.registry import register
 from tendon_rl.errors import ConfigError
+from tendon_rl.files import atomic_path
 
 
-def evaluate(ppo: PPO, run: int = 0) -> dict[str, np.ndarray]:
-    """One deterministic episode (the policy's mean action) of ``run`` on a fresh env."""
+def evaluate(ppo: PPO) -> dict[str, np.ndarray]:
+    """One deterministic episode (the policy's mean action) of the first run, from a reset."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = ppo.env.rollout(1000, ppo.actor, break_when_any_done=False)
     nxt = td["next"]
-    return {"qpos": torch.cat([nxt["chassis_pos"], nxt["joint_pos"]], -1)[run].numpy(),
-            "action": td["action"][run].clamp(0, 1).numpy(), "reward": nxt["reward"][run, :, 0].numpy()}
+    return {"qpos": torch.cat([nxt["chassis_pos"], nxt["joint_pos"]], -1)[0].numpy(),
+            "action": td["action"][0].clamp(0, 1).numpy(), "reward": nxt["reward"][0, :, 0].numpy()}
 
 
-def run(cfg, run_dir) -> dict:
-    """``algo=ppo``: train one run (K = ``stiffness``, ``seed``) on the ``locomotion`` task."""
-    from tendon_rl import tracking
-    from tendon_rl.envs import make_model
-    from tendon_rl.recording import record_trajectory
-
-    if cfg.task != "locomotion":
-        raise ConfigError(f"algo=ppo trains on task=locomotion (the gantry body); got task={cfg.task!r}")
-    c = cfg.algo
+def check_config(c) -> None:
+    """Raise :class:`ConfigError` naming the first ``algo.*`` value that is not allowed."""
     for name in ("total_steps", "rollout", "epochs", "minibatch"):
         if getattr(c, name) < 1:
             raise ConfigError(f"algo.{name} must be an integer >= 1; got {getattr(c, name)!r}")
@@ -44,28 +42,67 @@ def run(cfg, run_dir) -> dict:
     for name in ("lr", "adam_eps", "max_grad_norm"):
         if not getattr(c, name) > 0:
             raise ConfigError(f"algo.{name} must be > 0; got {getattr(c, name)!r}")
-    wandb_run = tracking.start(cfg, run_dir, name=f"ppo_k{cfg.stiffness:g}_s{cfg.seed}")
-    ppo = PPO(c, [cfg.stiffness], [cfg.seed], **cfg.model)
 
-    def log(update, logs):
-        if wandb_run is not None:
-            ep = ppo.episodes[0]
-            wandb_run.log(logs | ({"train/displacement": 0.01 * ep[-1]} if ep else {}), step=update)
 
-    returns = ppo.train(log=log, checkpoint=run_dir / "checkpoint.pt", checkpoint_every_s=cfg.checkpoint_s)[0]
-    ev = evaluate(ppo)
-    record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", cfg.stiffness, **cfg.model), ev["qpos"],
-                      dt=ppo.control_dt, activation=ev["action"], contacts=True,
-                      extra_scalars={"chassis_x": ev["qpos"][:, 0], "reward": ev["reward"]},
-                      name=f"tendon_rl_ppo_k{cfg.stiffness:g}_s{cfg.seed}")
-    metrics = {"episodes": len(returns),
-               "displacement": [0.01 * r for r in returns],
-               "displacement_m": [r * ppo.control_dt for r in returns],
-               "eval_displacement_m": float(ev["qpos"][-1, 0] - ev["qpos"][0, 0])}
-    metrics["final_displacement"] = metrics["displacement"][-1] if returns else None
-    if wandb_run is not None:
-        wandb_run.summary.update({"eval/displacement_m": metrics["eval_displacement_m"]})
-        wandb_run.finish()
+def learning_curve(path: Path, displacement_m: list[float], diverged: list[bool], title: str) -> None:
+    """The run's displacement per episode (m), diverged episodes marked, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    episodes = np.arange(1, len(displacement_m) + 1)
+    ax.plot(episodes, displacement_m, lw=1)
+    bad = np.asarray(diverged, dtype=bool)
+    if bad.any():
+        ax.plot(episodes[bad], np.asarray(displacement_m)[bad], "rx", label="diverged")
+        ax.legend()
+    ax.set(xlabel="episode", ylabel="chassis displacement (m)", title=title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+    plt.close(fig)
+
+
+def run(cfg, run_dir: Path) -> dict:
+    """``algo=ppo``: train one run (K = ``stiffness``, ``seed``) on the ``locomotion`` task.
+
+    Besides the metrics: ``checkpoint.pt``, ``learning_curve.png`` and the evaluation
+    episode ``eval_episode.rrd`` in ``run_dir``. ``seconds`` counts every process that
+    worked on the training, up to its last checkpoint."""
+    from tendon_rl.envs import make_model
+    from tendon_rl.recording import record_trajectory
+
+    began = time.perf_counter()
+    if cfg.task != "locomotion":
+        raise ConfigError(f"algo=ppo trains on task=locomotion (the gantry body); got task={cfg.task!r}")
+    check_config(cfg.algo)
+    with logger(cfg, run_dir, name=f"ppo_k{cfg.stiffness:g}_s{cfg.seed}") as log:
+        ppo = PPO(cfg.algo, [cfg.stiffness], [cfg.seed], **cfg.model)
+
+        def log_update(update, logs):
+            ep = ppo.episodes.returns[0]
+            log.log(logs | ({"train/displacement": 0.01 * ep[-1]} if ep else {}), step=update)
+
+        returns = ppo.train(log=log_update, checkpoint=run_dir / "checkpoint.pt",
+                            checkpoint_every_s=cfg.checkpoint_s)[0]
+        diverged = ppo.episodes.diverged[0]
+        ev = evaluate(ppo)
+        record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", cfg.stiffness, **cfg.model),
+                          ev["qpos"], dt=ppo.control_dt, activation=ev["action"], contacts=True,
+                          extra_scalars={"chassis_x": ev["qpos"][:, 0], "reward": ev["reward"]},
+                          name=f"tendon_rl_ppo_k{cfg.stiffness:g}_s{cfg.seed}")
+        metrics = {"episodes": len(returns),
+                   "displacement": [0.01 * r for r in returns],
+                   "displacement_m": [r * ppo.control_dt for r in returns],
+                   "eval_displacement_m": float(ev["qpos"][-1, 0] - ev["qpos"][0, 0])}
+        metrics["final_displacement"] = metrics["displacement"][-1] if returns else None
+        metrics["diverged_episodes"] = int(sum(diverged))
+        learning_curve(run_dir / "learning_curve.png", metrics["displacement_m"], diverged,
+                       f"PPO, K = {cfg.stiffness:g} N/m, seed {cfg.seed}")
+        log.summary({"eval/displacement_m": metrics["eval_displacement_m"]})
+    metrics["seconds"] = ppo.seconds_before + time.perf_counter() - began
     return metrics
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 from omegaconf import OmegaConf
 
@@ -30,19 +29,19 @@ def identity(ppo) -> dict:
     return {"config": cfg, "seeds": [int(s) for s in ppo.seeds], "stiffness": ppo.env.base_env.stiffness.tolist()}
 
 
-def state_dict(ppo, update: int) -> dict:
-    """Everything a resumed run needs, after ``update`` updates."""
-    return {"format": FORMAT, "identity": identity(ppo), "update": update,
+def state_dict(ppo, update: int, seconds: float) -> dict:
+    """Everything a resumed run needs, after ``update`` updates and ``seconds`` of training."""
+    return {"format": FORMAT, "identity": identity(ppo), "update": update, "seconds": seconds,
             "actor": ppo.actor.state_dict(), "critic": ppo.critic.state_dict(),
             "optimizer": ppo.optimizer.state_dict(), "noise": ppo.noise.state_dict(),
             "shuffle": [g.get_state() for g in ppo.generators["shuffle"]],
-            "env": ppo.env.base_env.get_state(), "episodes": ppo.episodes, "running": ppo._running.copy()}
+            "env": ppo.env.base_env.get_state(), "episodes": ppo.episodes.state_dict()}
 
 
-def save(ppo, path: Path, update: int) -> None:
+def save(ppo, path: Path, update: int, seconds: float) -> None:
     """Write the checkpoint after ``update`` updates atomically: whole or not there."""
     with atomic_path(path) as tmp:
-        torch.save(state_dict(ppo, update), tmp)
+        torch.save(state_dict(ppo, update, seconds), tmp)
 
 
 def load(ppo, path: Path) -> dict:
@@ -69,5 +68,9 @@ def restore(ppo, state: dict) -> None:
     ppo.noise.load_state_dict(state["noise"])
     for g, st in zip(ppo.generators["shuffle"], state["shuffle"]):
         g.set_state(st)
-    ppo.episodes = [list(e) for e in state["episodes"]]
-    ppo._running = np.array(state["running"])
+    episodes = state["episodes"]
+    if not isinstance(episodes, dict):  # written before episodes knew divergence: the returns alone
+        episodes = {"returns": episodes, "running": state["running"], "in_order": [],
+                    "diverged": [[False] * len(r) for r in episodes]}
+    ppo.episodes.load_state_dict(episodes)
+    ppo.seconds_before = state.get("seconds", 0.0)

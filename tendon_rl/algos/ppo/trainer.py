@@ -12,13 +12,15 @@ stream, and Adam is elementwise, so each run learns exactly as it would alone.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import torch
-from tensordict import TensorDict
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.envs import CatTensors, TransformedEnv
@@ -28,6 +30,7 @@ from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from tendon_rl import seeding
+from tendon_rl.algos.common import Episodes, single_threaded
 from tendon_rl.algos.ensemble import EnsembleMLP
 from tendon_rl.algos.ppo import checkpoint as checkpoint_
 from tendon_rl.algos.ppo.config import PPOConfig
@@ -88,23 +91,14 @@ class PPO:
         self.params = list(self.actor.parameters()) + list(self.critic.parameters())
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.adam_eps)
         self.updates = math.ceil(cfg.total_steps / cfg.rollout)
-        self.episodes: list[list[float]] = [[] for _ in range(R)]  # returns of finished episodes
-        self._running = np.zeros(R)
+        self.episodes = Episodes(R)  # every run's finished episodes
+        self.seconds_before = 0.0  # training seconds of the processes before a resume, up to their checkpoint
 
     def _anneal(self, update: int) -> None:
         frac = 1.0 - update / self.updates if self.cfg.anneal else 1.0
         for group in self.optimizer.param_groups:
             group["lr"] = self.cfg.lr * frac
         self.loss.clip_epsilon.fill_(self.cfg.clip * frac)
-
-    def _record_episodes(self, batch: TensorDict) -> None:
-        reward = batch["next", "reward"][..., 0].numpy().astype(np.float64)
-        done = batch["next", "done"][..., 0].numpy()
-        for t in range(reward.shape[1]):
-            self._running += reward[:, t]
-            for r in np.flatnonzero(done[:, t]):
-                self.episodes[r].append(float(self._running[r]))
-                self._running[r] = 0.0
 
     def update(self, batch: TensorDict, update: int) -> dict[str, float]:
         """One PPO update of every run on its rollout ``[R, rollout]``."""
@@ -137,29 +131,25 @@ class PPO:
 
     def train(self, progress: bool = True, log=None, checkpoint: Path | None = None,
               checkpoint_every_s: float = 60.0) -> list[list[float]]:
-        """Train every run for ``total_steps``; episode returns per run.
+        """Train every run for ``total_steps``; episode returns per run (see :attr:`episodes`).
 
         With ``checkpoint``, the whole state (networks, Adam, every random stream, the
-        simulations mid-episode, the returns so far) is saved there atomically every
-        ``checkpoint_every_s`` seconds and at the end, and a checkpoint found there is
-        resumed: a run interrupted and resumed is bit for bit the run uninterrupted.
+        simulations mid-episode, the episodes so far) is saved there atomically every
+        ``checkpoint_every_s`` seconds, at the end, and on Ctrl-C (after the update under
+        way, then ``KeyboardInterrupt``; a second Ctrl-C stops at once), and a checkpoint
+        found there is resumed: a run interrupted and resumed is bit for bit the run
+        uninterrupted. ``log(update, metrics)``, if given, is called after each update.
         """
-        # Tiny tensors and MuJoCo's own threads: torch's intra-op threads would only
-        # spin against the simulation (measured: tanh of 45 x 64 values took 7 ms).
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
+        with single_threaded():
             return self._train(progress, log, checkpoint, checkpoint_every_s)
-        finally:
-            torch.set_num_threads(threads)
 
     def _train(self, progress, log, checkpoint, every_s):
         c, R = self.cfg, self.runs
+        began = time.perf_counter()
         state = checkpoint_.load(self, checkpoint) if checkpoint is not None and Path(checkpoint).exists() else None
         first = 0 if state is None else state["update"]
         if state is not None:
             print(f"PPO: resuming {checkpoint} after update {first} of {self.updates}", file=sys.stderr)
-        if state is not None:
             self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
         left = self.updates - first
         collector = None
@@ -169,29 +159,63 @@ class PPO:
         if state is not None:
             checkpoint_.restore(self, state)  # after the collector: its trial call of the policy drew noise
         batches = iter(collector) if collector is not None else iter(())
+
+        def save(updates_done: int) -> None:
+            checkpoint_.save(self, Path(checkpoint), updates_done, self.seconds_before + time.perf_counter() - began)
+
         start = saved = time.perf_counter()
-        with tqdm(total=self.updates, initial=first, desc=f"PPO ({R} runs)", unit="update",
-                  disable=not progress, leave=False) as bar:
+        frames = R * c.rollout  # env steps of one update, all runs together
+        with tqdm(total=frames * self.updates, initial=frames * first, desc=f"PPO ({R} runs)", unit="step",
+                  unit_scale=True, disable=not progress, leave=False) as bar, interrupt_deferred() as interrupted:
             for update in range(first, self.updates):
                 t0 = time.perf_counter()
                 with torch.no_grad():
                     batch = next(batches)
                 t1 = time.perf_counter()
-                self._record_episodes(batch)
+                self.episodes.add(batch)
                 logs = self.update(batch, update)
                 logs |= {"time/collect": t1 - t0, "time/update": time.perf_counter() - t1,
-                         "time/fps": R * c.rollout * (update + 1 - first) / (time.perf_counter() - start)}
+                         "time/fps": frames * (update + 1 - first) / (time.perf_counter() - start)}
                 if log is not None:
                     log(update, logs)
-                bar.update(1)
-                done = [e[-1] for e in self.episodes if e]
-                if done:
-                    bar.set_postfix(displacement=f"{0.01 * np.mean(done):.2f}")
-                if checkpoint is not None and time.perf_counter() - saved >= every_s:
-                    checkpoint_.save(self, Path(checkpoint), update + 1)
+                bar.update(frames)
+                last = [r[-1] for r in self.episodes.returns if r]
+                if last:  # the runs' latest episodes, in metres
+                    bar.set_postfix(displacement=f"{np.mean(last) * self.control_dt:.2f} m")
+                if checkpoint is not None and (interrupted() or time.perf_counter() - saved >= every_s):
+                    save(update + 1)
                     saved = time.perf_counter()
+                if interrupted():
+                    if checkpoint is not None:
+                        print(f"PPO: checkpoint saved after update {update + 1} of {self.updates} in {checkpoint}",
+                              file=sys.stderr)
+                    raise KeyboardInterrupt
         if collector is not None:
             collector.shutdown()
         if checkpoint is not None and (state is None or left):
-            checkpoint_.save(self, Path(checkpoint), self.updates)
-        return self.episodes
+            save(self.updates)
+        return self.episodes.returns
+
+
+@contextmanager
+def interrupt_deferred():
+    """Within the block, Ctrl-C (SIGINT) only sets a flag, read by calling the yielded
+    function, so that the training stops between updates, where its state is whole; a
+    second Ctrl-C interrupts at once. Where Python does not own SIGINT (not the main
+    thread, or SIGINT ignored or handled by someone else) nothing changes."""
+    pressed = []
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        pressed.append(signum)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        print("PPO: interrupted; stopping after this update (Ctrl-C again to stop at once)", file=sys.stderr)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(pressed)
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -1,0 +1,116 @@
+"""What every algorithm's run shares around the algorithm itself: where its metrics go
+(:func:`logger`: wandb, or nowhere), its episodes' returns (:class:`Episodes`), and
+torch on one thread (:func:`single_threaded`)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+
+class NullLogger:
+    """A run's metrics going nowhere (``wandb.mode=disabled``): every call does nothing."""
+
+    def log(self, metrics: dict, step: int | None = None) -> None:
+        pass
+
+    def summary(self, metrics: dict) -> None:
+        pass
+
+    def finish(self) -> None:
+        pass
+
+
+class WandbLogger(NullLogger):
+    """A run's metrics to a Weights & Biases run: curves with :meth:`log`, final values
+    with :meth:`summary`."""
+
+    def __init__(self, run):
+        self.run = run
+
+    def log(self, metrics: dict, step: int | None = None) -> None:
+        self.run.log(metrics, step=step)
+
+    def summary(self, metrics: dict) -> None:
+        self.run.summary.update(metrics)
+
+    def finish(self) -> None:
+        self.run.finish()
+
+
+@contextmanager
+def logger(cfg: DictConfig, run_dir: Path, name: str) -> Iterator[NullLogger]:
+    """The run's logger, finished on the way out: a wandb run writing into ``run_dir``
+    (``wandb.mode`` offline or online, never a network unless online), else a
+    :class:`NullLogger`."""
+    if cfg.wandb.mode == "disabled":
+        yield NullLogger()
+        return
+    import wandb  # optional and slow to import: only when asked for
+
+    log = WandbLogger(wandb.init(mode=cfg.wandb.mode, project=cfg.wandb.project, dir=str(run_dir), name=name,
+                                 config=OmegaConf.to_container(cfg, resolve=True), reinit="finish_previous"))
+    try:
+        yield log
+    finally:
+        log.finish()
+
+
+class Episodes:
+    """The episodes of ``n`` simulations, from TorchRL batches ``[n, T]``.
+
+    Each simulation's return is summed step by step in float64 (float32 would lose the
+    last digits of a 1000-step return), in the order the steps were taken.
+    ``returns[i]`` and ``diverged[i]``: simulation i's finished episodes, in order, and
+    whether each ended by diverging; ``in_order``: every finished return as they ended.
+    """
+
+    def __init__(self, n: int):
+        self.running = np.zeros(n)
+        self.returns: list[list[float]] = [[] for _ in range(n)]
+        self.diverged: list[list[bool]] = [[] for _ in range(n)]
+        self.in_order: list[float] = []
+
+    def add(self, batch) -> None:
+        """Add a collected batch (``("next", "reward" | "done" | "diverged")``, ``[n, T, 1]``)."""
+        nxt = batch["next"]
+        reward = nxt["reward"][..., 0].numpy().astype(np.float64)
+        done = nxt["done"][..., 0].numpy()
+        diverged = nxt["diverged"][..., 0].numpy()
+        for t in range(reward.shape[1]):
+            self.running += reward[:, t]
+            for i in np.flatnonzero(done[:, t]):
+                ret = float(self.running[i])
+                self.returns[i].append(ret)
+                self.diverged[i].append(bool(diverged[i, t]))
+                self.in_order.append(ret)
+                self.running[i] = 0.0
+
+    def state_dict(self) -> dict:
+        return {"running": self.running.copy(), "returns": self.returns, "diverged": self.diverged,
+                "in_order": self.in_order}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.running = np.array(state["running"])
+        self.returns = [list(r) for r in state["returns"]]
+        self.diverged = [list(d) for d in state["diverged"]]
+        self.in_order = list(state["in_order"])
+
+
+@contextmanager
+def single_threaded() -> Iterator[None]:
+    """Torch on one intra-op thread for the block: an algorithm's small networks next to
+    MuJoCo's own threads, where torch's would only spin against the simulation (measured:
+    tanh of 45 x 64 values took 7 ms; a 256 x 256 SAC update 550 ms on two threads under
+    load and 12 ms on one)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
