@@ -82,7 +82,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
 
 def summary(record: dict, run_dir: Path) -> str:
-    """One line: the scalar metrics (and the mean of nested ones); curves are left to the files."""
+    """One line: the algorithm's own summary if it has one, else the scalar metrics (and the
+    mean of nested ones); curves are left to the files."""
+    algo = algos.registry.get(record.get("algo"))
+    if algo is not None and algo.summary is not None:
+        return f"{algo.summary(record)} -> {run_dir}"
+
     def shown(k, v):
         if isinstance(v, float):
             return f"{k}={v:.4g}"

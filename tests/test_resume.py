@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+import torch
 
 ROOT = Path(__file__).resolve().parent.parent
 ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
@@ -98,12 +99,23 @@ def test_ctrl_c_stops_a_run_cleanly_and_the_same_command_resumes_it(tmp_path):
     assert rc == 130 and "interrupted" in stderr and "runs it again" in stderr
     assert not any(out.rglob("metrics.json")) and not any(out.rglob("*.tmp"))
 
-    rc, _, stderr = finish(start("tendon_rl.train", *args, f"out={out}"))
+    assert "PPO: checkpoint saved after update" in stderr  # Ctrl-C saved the update under way
+    (ckpt,) = out.rglob("checkpoint.pt")
+    before = torch.load(ckpt, weights_only=False)["seconds"]
+
+    rc, stdout, stderr = finish(start("tendon_rl.train", *args, f"out={out}"))
     assert rc == 0 and "PPO: resuming" in stderr, stderr
     (resumed,) = out.rglob("metrics.json")
     assert resumed.relative_to(out) == expected.relative_to(tmp_path / "whole")  # the same run id
     drop = lambda r: {k: v for k, v in r.items() if k != "timing"}  # noqa: E731
-    assert drop(json.loads(resumed.read_text())) == drop(json.loads(expected.read_text()))
+    record = json.loads(resumed.read_text())
+    assert drop(record) == drop(json.loads(expected.read_text()))
+    # The time of the whole training: the interrupted process's too, up to its checkpoint.
+    assert record["timing"]["seconds"] > before > 0
+    assert (resumed.parent / "learning_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The summary line names its quantities with their units.
+    assert "K = 5000 N/m, seed 0: 6 episodes in " in stdout and f"{record['timing']['seconds']:.1f} s;" in stdout
+    assert f"last episode's displacement {record['displacement_m'][-1]:.3f} m" in stdout
 
 
 @pytest.mark.parametrize("damage", ["truncate", "garbage"])

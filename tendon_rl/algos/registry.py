@@ -18,6 +18,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 Run = Callable[[DictConfig, Path], dict]
+Summary = Callable[[dict], str]
 
 
 @dataclass(frozen=True)
@@ -26,22 +27,29 @@ class Algo:
     config: type
     run: Run
     task: str = "babble"  # the task a run gets when the command line names none
+    summary: Summary | None = None  # the run's record -> its one-line summary, quantities with units
 
 
 _ALGOS: dict[str, Algo] = {}
 
 
-def register(name: str, config: type, run: Run, task: str = "babble") -> None:
+def register(name: str, config: type, run: Run, task: str = "babble", summary: Summary | None = None) -> None:
     """Make ``algo=name`` run ``run`` with options ``config`` (a dataclass), on ``task``
-    unless the command line names another."""
+    unless the command line names another; ``summary`` (optional) writes the line
+    ``train`` prints for a run's record (else: its scalar metrics)."""
     if not is_dataclass(config):
         raise TypeError(f"algo {name!r}: config must be a dataclass; got {config!r}")
-    _ALGOS[name] = Algo(name, config, run, task)
+    _ALGOS[name] = Algo(name, config, run, task, summary)
     ConfigStore.instance().store(group="algo", name=name, node=config)
 
 
 def names() -> list[str]:
     return sorted(_ALGOS)
+
+
+def get(name: str) -> Algo | None:
+    """The algorithm registered as ``name``, or None."""
+    return _ALGOS.get(name)
 
 
 def of(cfg: DictConfig) -> Algo:

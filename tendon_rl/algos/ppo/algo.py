@@ -106,4 +106,19 @@ def run(cfg, run_dir: Path) -> dict:
     return metrics
 
 
-register("ppo", PPOConfig, run, task="locomotion")
+def summary(record: dict) -> str:
+    """``train``'s line for a PPO run: what it trained, the last episode's and the
+    evaluation's displacement and the time, each with its unit."""
+    def metres(x):
+        return "none" if x is None else f"{x:.3f} m"
+
+    last = record["displacement_m"][-1] if record["displacement_m"] else None
+    paper = record["final_displacement"]
+    paper = "" if paper is None else f" ({paper:.4g} as the paper's 0.01 x return)"
+    seconds = record["timing"]["seconds"]
+    return (f"ppo, K = {record['stiffness']:g} N/m, seed {record['seed']}: {record['episodes']} episodes "
+            f"in {seconds:.1f} s; last episode's displacement {metres(last)}{paper}, evaluation episode's "
+            f"{metres(record['eval_displacement_m'])}; {record['diverged_episodes']} diverged episodes")
+
+
+register("ppo", PPOConfig, run, task="locomotion", summary=summary)
