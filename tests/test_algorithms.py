@@ -146,3 +146,16 @@ def test_external_package_registers_an_algorithm(installed_plugin, tmp_path):
     assert "Available options in 'algo'" in listed.stderr
     available = listed.stderr.split("Available options in 'algo'", 1)[1].split()
     assert {"mine", "sac", "random", "g2p"} <= set(available), listed.stderr
+
+
+@pytest.mark.parametrize("args, curve", [(("algo=random", "steps=200"), "train/mean_reward"),
+                                         (TINY_SAC, "train/loss_qvalue")], ids=["random", "sac"])
+def test_every_algorithm_logs_to_wandb_when_asked(tmp_path, monkeypatch, args, curve):
+    """One logger for all: random and SAC write an offline wandb run holding their curve
+    and their final metrics, as G2P and PPO do."""
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    run(config(*args, "wandb.mode=offline"), tmp_path)
+    (offline,) = (tmp_path / "wandb").glob("offline-run-*/*.wandb")
+    data = offline.read_bytes()  # wandb's protobuf records: the metric names are there as text
+    for key in (curve, "eval/episodes", "eval/diverged_episodes"):
+        assert key.encode() in data, key
