@@ -165,8 +165,9 @@ class PPO:
 
         start = saved = time.perf_counter()
         frames = R * c.rollout  # env steps of one update, all runs together
-        with tqdm(total=frames * self.updates, initial=frames * first, desc=f"PPO ({R} runs)", unit="step",
-                  unit_scale=True, disable=not progress, leave=False) as bar, interrupt_deferred() as interrupted:
+        desc = f"PPO ({R} runs)" if R > 1 else "PPO"
+        with tqdm(total=frames * self.updates, initial=frames * first, desc=desc, unit="step", unit_scale=True,
+                  disable=not progress, leave=False) as bar, interrupt_deferred() as interrupted:
             for update in range(first, self.updates):
                 t0 = time.perf_counter()
                 with torch.no_grad():
