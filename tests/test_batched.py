@@ -34,6 +34,9 @@ def test_check_env_specs(task, n):
     check_env_specs(make_env(task, stiffness=5000, num_envs=n, seed=0))
 
 
+ELASTIC = {"muscle_force", "spring_force", "elastic_energy"}  # each tendon's, per step (issue 12)
+
+
 @pytest.mark.parametrize("task, keys", [
     ("babble", {"joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation"}),
     ("cyclical", {"joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation", "target"}),
@@ -41,7 +44,7 @@ def test_check_env_specs(task, n):
 ])
 def test_named_observations(task, keys):
     env = make_env(task, num_envs=2)
-    assert set(env.observation_spec.keys()) == keys
+    assert set(env.observation_spec.keys()) == keys | ELASTIC
     # diverged is done-side, bool like done/terminated/truncated
     assert set(env.done_spec.keys()) == {"done", "terminated", "truncated", "diverged"}
     assert all(env.done_spec[k].dtype == torch.bool for k in env.done_spec.keys())

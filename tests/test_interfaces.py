@@ -34,7 +34,8 @@ GYM_IDS = {
 }
 
 # The observation entries of each task, as the dm_control domain names them.
-LEG_KEYS = ["joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation"]
+LEG_KEYS = ["joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation",
+            "muscle_force", "spring_force", "elastic_energy"]
 OBS_KEYS = {
     "babble": LEG_KEYS,
     "cyclical": LEG_KEYS + ["target"],

@@ -25,19 +25,30 @@ from torchrl.envs import EnvBase
 
 from tendon_rl import seeding
 from tendon_rl.envs import tasks as T
-from tendon_rl.envs.model import check_stiffness, make_model
+from tendon_rl.envs.model import TENDONS, check_stiffness, check_tendon_stiffness, make_model
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _NONE = mujoco.mjtStage.mjSTAGE_NONE.value
 
 
 def _stiffness_per_sim(stiffness, num_envs: int) -> np.ndarray:
-    values = np.atleast_1d(np.asarray(stiffness, dtype=object))
-    if values.ndim != 1 or len(values) not in (1, num_envs):
-        raise ValueError(f"stiffness must be a number or a list of num_envs={num_envs} numbers; "
-                         f"got {len(values)} values")
-    k = np.array([check_stiffness(v) for v in values], dtype=np.float64)
-    return np.broadcast_to(k, (num_envs,)).copy()
+    """K per simulation and tendon, ``[num_envs, 3]``, from a number (everywhere), a list
+    of num_envs numbers (one per simulation), three numbers (one per tendon T0, T1, T2,
+    every simulation; when num_envs is 3, a flat list is one per simulation), or
+    ``[num_envs][3]`` (each simulation its own three)."""
+    values = np.asarray(stiffness, dtype=object)
+    n = len(TENDONS)
+    message = (f"stiffness must be a number or a list of num_envs={num_envs} numbers, or three numbers "
+               f"(T0, T1, T2), or num_envs lists of three")
+    if values.ndim == 2 and values.shape[1] == n and values.shape[0] in (1, num_envs):
+        k = np.array([check_tendon_stiffness(list(row)) for row in values], dtype=np.float64)
+    elif values.ndim <= 1 and values.size in (1, num_envs):
+        k = np.array([check_stiffness(v) for v in np.atleast_1d(values)], dtype=np.float64)[:, None]
+    elif values.ndim == 1 and values.size == n:
+        k = np.array(check_tendon_stiffness(list(values)), dtype=np.float64)[None]
+    else:
+        raise ValueError(f"{message}; got shape {values.shape}")
+    return np.broadcast_to(k, (num_envs, n)).copy()
 
 
 class TendonLegEnv(EnvBase):
@@ -70,8 +81,10 @@ class TendonLegEnv(EnvBase):
         # persistent: each simulation keeps its MjData, so the velocity stage that
         # makes tendon lengths and velocities current after a step costs nothing.
         self.sim = mjbatch.Batch(self.model, n, nthread=nthread, persistent=True)
-        self._stiffness = self.sim.expand("tendon_stiffness")
-        self._stiffness[:] = k[:, None]
+        # K of the three parallel springs (the muscles' own paths, with series
+        # tendons, have none).
+        self._stiffness = self.sim.expand("tendon_stiffness")[:, :len(TENDONS)]
+        self._stiffness[:] = k
         self._state = {f: self.sim.bind(f) for f in ("qpos", "qvel", "act", "ctrl")}
         self._derived = {f: self.sim.bind(f) for f in ("ten_length", "ten_velocity", "actuator_force")}
         self._steps = np.zeros(n, dtype=np.int64)
@@ -85,14 +98,21 @@ class TendonLegEnv(EnvBase):
 
     @property
     def stiffness(self) -> np.ndarray:
-        """Per-simulation K, N/m ``[num_envs]`` (read-only view; use :meth:`set_stiffness`)."""
-        out = self._stiffness[:, 0]
+        """Per-simulation K, N/m: ``[num_envs]`` when each simulation's three tendons
+        share one, else ``[num_envs, 3]`` (read-only; use :meth:`set_stiffness`)."""
+        k = self.tendon_stiffness
+        return k[:, 0] if (k == k[:, :1]).all() else k
+
+    @property
+    def tendon_stiffness(self) -> np.ndarray:
+        """K per simulation and tendon T0, T1, T2, N/m ``[num_envs, 3]`` (read-only)."""
+        out = self._stiffness.view()
         out.flags.writeable = False
         return out
 
     def set_stiffness(self, stiffness) -> None:
-        """Change K at runtime, a scalar or one value per simulation."""
-        self._stiffness[:] = _stiffness_per_sim(stiffness, self.num_envs)[:, None]
+        """Change K at runtime: any of the shapes the constructor takes."""
+        self._stiffness[:] = _stiffness_per_sim(stiffness, self.num_envs)
 
     # specs ---------------------------------------------------------------
     def _make_specs(self):
@@ -153,8 +173,7 @@ class TendonLegEnv(EnvBase):
     def _observation(self) -> dict[str, np.ndarray]:
         d, s = self._derived, self._state
         obs = T.observe(self.layout, s["qpos"], s["qvel"], s["act"], d["ten_length"],
-                        d["ten_velocity"], d["actuator_force"], self._stiffness,
-                        self.model.tendon_lengthspring[:, 0], self.model.tendon_damping)
+                        d["ten_velocity"], d["actuator_force"], self._stiffness)
         if self._targets is not None:
             obs["target"] = self._target_at(self._steps)
         return obs
@@ -212,7 +231,7 @@ class TendonLegEnv(EnvBase):
         return {"sim": self.sim.state.copy(), "observation": self._observation(),
                 "steps": self._steps.copy(), "diverged": self._diverged.copy(),
                 "targets": None if self._targets is None else self._targets.copy(),
-                "stiffness": self._stiffness[:, 0].copy(), "rngs": [_rng_state(r) for r in self._rngs]}
+                "stiffness": self.stiffness.copy(), "rngs": [_rng_state(r) for r in self._rngs]}
 
     def set_state(self, state: dict) -> None:
         """Continue from :meth:`get_state`'s ``state``. The next full reset (the one a
@@ -242,7 +261,7 @@ class TendonLegEnv(EnvBase):
         self.sim.state[:] = state["sim"]
         self._steps[:], self._diverged[:] = state["steps"], state["diverged"]
         self._targets = None if state["targets"] is None else state["targets"].copy()
-        self._stiffness[:] = state["stiffness"][:, None]
+        self._stiffness[:] = _stiffness_per_sim(state["stiffness"], self.num_envs)
         for r, st in zip(self._rngs, state["rngs"]):
             _set_rng_state(r, st)
         self.sim.forward(np.arange(self.num_envs, dtype=np.int32), stage=_VEL)
@@ -322,7 +341,8 @@ def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=None, **kwargs) -
 
     Args:
       task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion).
-      stiffness: K in N/m, a number or one per simulation.
+      stiffness: K in N/m: a number, one per simulation, three (one per tendon T0, T1,
+        T2) or ``[num_envs][3]`` (see :func:`_stiffness_per_sim`).
       num_envs: number of simulations, >= 1.
       seed: an integer seeding every simulation's stream, or one integer per simulation;
         None (default): drawn from the OS (``env.seed`` says which), so that two unseeded

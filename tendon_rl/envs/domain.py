@@ -30,7 +30,7 @@ from dm_control import mujoco as dm_mujoco
 
 from tendon_rl.envs import rendering
 from tendon_rl.envs import tasks as T
-from tendon_rl.envs.model import JOINTS, TENDONS, check_stiffness, model_xml
+from tendon_rl.envs.model import JOINTS, TENDONS, check_tendon_stiffness, model_xml
 
 SUITE = containers.TaggedTasks()
 
@@ -103,8 +103,9 @@ class Physics(dm_mujoco.Physics):
         """Parallel tendon stiffness K of each tendon, N/m (writable)."""
         return self.named.model.tendon_stiffness[list(TENDONS)]
 
-    def set_stiffness(self, stiffness: float) -> None:
-        self.model.tendon_stiffness[:] = check_stiffness(stiffness)
+    def set_stiffness(self, stiffness) -> None:
+        """K, N/m: one number for the three tendons, or three (T0, T1, T2)."""
+        self.named.model.tendon_stiffness[list(TENDONS)] = check_tendon_stiffness(stiffness)
 
     def joint_angles(self) -> np.ndarray:
         return self.named.data.qpos[list(JOINTS)].copy()
@@ -127,8 +128,7 @@ class Physics(dm_mujoco.Physics):
         """The named observation entries shared with the other interfaces (no target)."""
         m, d = self.model, self.data
         obs = T.observe(self.layout, d.qpos[None], d.qvel[None], d.act[None],
-                        d.ten_length[None], d.ten_velocity[None], d.actuator_force[None],
-                        m.tendon_stiffness, m.tendon_lengthspring[:, 0], m.tendon_damping)
+                        d.ten_length[None], d.ten_velocity[None], d.actuator_force[None], m.tendon_stiffness)
         return {k: v[0] for k, v in obs.items()}
 
     def tendon_forces(self) -> np.ndarray:

@@ -95,20 +95,30 @@ def get_task(name: str) -> Task:
 
 @dataclass(frozen=True)
 class Layout:
-    """Where the leg's and the chassis' coordinates sit in qpos/qvel of a variant's model."""
+    """Where the leg's and the chassis' coordinates sit in qpos/qvel of a variant's model,
+    and the constants of its springs."""
 
     leg: np.ndarray  # qpos (= qvel) indices of hip, knee
     chassis: np.ndarray  # indices of rootx (and rootz), possibly empty
+    series: np.ndarray  # indices of the series tendons' stretches (sliders), possibly empty
+    lengthspring: np.ndarray  # [3, 2] the parallel springs' dead band (lo = hi: two-way), m
+    stiffness_poly: np.ndarray  # [3, 2] their quadratic and cubic terms
+    damping: np.ndarray  # [3] the tendons' dampers, N·s/m
+    series_stiffness: np.ndarray  # [len(series)] N/m
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> "Layout":
-        leg = np.array([model.jnt_qposadr[model.joint(j).id] for j in JOINTS])
-        chassis = np.array(
-            [model.jnt_qposadr[model.joint(j).id] for j in ("rootx", "rootz")
-             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0],
-            dtype=int,
-        )
-        return cls(leg, chassis)
+        def qposadr(names):
+            return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
+                             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
+
+        series = qposadr(f"series_{t}" for t in TENDONS)
+        n = len(TENDONS)  # the parallel springs' tendons come first (then the muscles' paths, if series)
+        return cls(qposadr(JOINTS), qposadr(("rootx", "rootz")), series,
+                   model.tendon_lengthspring[:n].copy(), model.tendon_stiffnesspoly[:n].copy(),
+                   model.tendon_damping[:n].copy(),
+                   np.array([model.jnt_stiffness[model.joint(f"series_{t}").id] for t in TENDONS])
+                   if len(series) else np.zeros(0))
 
 
 def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]:
@@ -119,6 +129,9 @@ def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]
         "tendon_length": (3,),  # m
         "tendon_force": (3,),  # total tension (muscle + spring + damper), N
         "activation": (3,),  # muscle activations
+        "muscle_force": (3,),  # the muscles' tension, N
+        "spring_force": (3,),  # the parallel springs' tension, N (negative: a two-way spring pushing)
+        "elastic_energy": (3,),  # stored in each tendon's springs (parallel + series), J
     }
     if len(layout.chassis):
         shapes["chassis_pos"] = (len(layout.chassis),)  # rootx (, rootz), m
@@ -128,26 +141,59 @@ def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]
     return shapes
 
 
+def spring_tension(layout: Layout, stiffness, length) -> tuple[np.ndarray, np.ndarray]:
+    """The parallel springs' tension, N, and stored energy, J, ``[N, 3]``, by MuJoCo's law:
+    no force inside the dead band [lo, hi], else K·x + b·x² + c·x³ for x the length
+    beyond it (lo = hi = L0 for the two-way spring)."""
+    lo, hi = layout.lengthspring[:, 0], layout.lengthspring[:, 1]
+    x = np.where(length > hi, length - hi, np.where(length < lo, length - lo, 0.0))
+    tension = stiffness * x
+    energy = 0.5 * stiffness * x * x
+    if layout.stiffness_poly.any():
+        b, c = layout.stiffness_poly[:, 0], layout.stiffness_poly[:, 1]
+        tension = tension + b * x * x + c * x**3
+        energy = energy + b * x**3 / 3 + c * x**4 / 4
+    return tension, energy
+
+
 def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_force,
-            stiffness, lengthspring, damping) -> dict[str, np.ndarray]:
+            stiffness) -> dict[str, np.ndarray]:
     """Named observation entries of N simulations from their MuJoCo state (no target).
 
-    ``stiffness``, ``lengthspring`` (rest length) and ``damping`` are per tendon,
-    ``[N, 3]`` or ``[3]``. A muscle pulls with ``-actuator_force``; the parallel
-    spring adds ``K (L - L0)`` and the damper ``b dL/dt``.
+    ``stiffness`` is K per tendon, ``[N, 3]`` or ``[3]``. A muscle pulls with
+    ``-actuator_force``; the parallel spring adds its tension (:func:`spring_tension`)
+    and the damper ``b dL/dt``. With series-elastic tendons the lengths are the
+    chassis-to-bone paths', and the stored energy includes the series springs' ½ k s².
     """
-    tension = -actuator_force + stiffness * (ten_length - lengthspring) + damping * ten_velocity
+    n = len(TENDONS)
+    length, velocity = ten_length[:, :n], ten_velocity[:, :n]
+    spring, energy = spring_tension(layout, stiffness[..., :n], length)
+    muscle = -actuator_force
+    if len(layout.series):
+        s = qpos[:, layout.series]
+        energy = energy + 0.5 * layout.series_stiffness * s * s
     obs = {
         "joint_pos": qpos[:, layout.leg],
         "joint_vel": qvel[:, layout.leg],
-        "tendon_length": np.array(ten_length),
-        "tendon_force": tension,
+        "tendon_length": np.array(length),
+        "tendon_force": muscle + spring + layout.damping * velocity,
         "activation": np.array(act),
+        "muscle_force": np.array(muscle),
+        "spring_force": spring,
+        "elastic_energy": energy,
     }
     if len(layout.chassis):
         obs["chassis_pos"] = qpos[:, layout.chassis]
         obs["chassis_vel"] = qvel[:, layout.chassis]
     return obs
+
+
+def energy_returned(elastic_energy) -> np.ndarray:
+    """Energy the springs gave back to the leg over a trajectory, J: the sum of the
+    decreases of their stored energy, ``[T, ...]`` -> ``[...]`` (per tendon). Over a
+    cycle it equals the energy they took up, less what they still hold at its end."""
+    e = np.asarray(elastic_energy, dtype=np.float64)
+    return np.clip(e[:-1] - e[1:], 0.0, None).sum(axis=0)
 
 
 def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, np.ndarray]:
@@ -161,6 +207,9 @@ def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, n
     if task.reset_noise:
         qpos += rng.uniform(-0.1, 0.1, size=model.nq)
         qvel += 0.1 * rng.standard_normal(size=model.nv)
+        # Series tendons start unstretched and at rest: noise there would be a jolt.
+        series = Layout.of(model).series
+        qpos[series], qvel[series] = 0.0, 0.0
     return qpos, qvel
 
 
