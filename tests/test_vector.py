@@ -126,7 +126,7 @@ def test_gymnasium_checks_and_vector_wrappers():
     envs = gymnasium.wrappers.vector.RecordEpisodeStatistics(
         gymnasium.wrappers.vector.NormalizeObservation(gymnasium.wrappers.vector.FlattenObservation(envs)))
     obs, _ = envs.reset(seed=0)
-    assert obs.shape == (2, 17) and obs.dtype == np.float32
+    assert obs.shape == (2, 17 + 9) and obs.dtype == np.float32  # + muscle, spring force, energy
     episodes = []
     for a in actions(12, 2):
         obs, reward, terminated, truncated, infos = envs.step(a)
