@@ -16,7 +16,8 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from tendon_rl.envs.model import INTEGRATORS, check_stiffness
+from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, check_series_stiffness, check_stiffness,
+                                  check_stiffness_poly)
 from tendon_rl.errors import ConfigError
 from tendon_rl.envs.tasks import TASKS
 
@@ -29,6 +30,20 @@ class ModelConfig:
     integrator: str = "Euler"  # MuJoCo integrator: Euler (published), implicit, implicitfast, RK4, discrete
     timestep: float = 0.01  # physics timestep, s
     limit_activation: bool = False  # clamp muscle activations to [0, 1]; the published runs reach 2 (README)
+    spring: str = "two_way"  # parallel spring: two_way (published; pushes when short) | tension_only (slack when short)
+    stiffness_poly: Any = None  # [b, c] quadratic, cubic terms of a tension_only spring, N/m², N/m³; null: linear
+    series_stiffness: Any = None  # N/m (one or three): a tendon in series with each muscle (use integrator=discrete); null: inelastic
+
+
+# Model options added after runs were recorded: at these defaults they stay out of a
+# run's identity, so the runs and experiments recorded before them keep their identity.
+NEW_MODEL_DEFAULTS = {"limit_activation": False, "spring": "two_way", "stiffness_poly": None,
+                      "series_stiffness": None}
+
+
+def model_identity(model: dict) -> dict:
+    """The ``model`` part of an identity: the options of :data:`NEW_MODEL_DEFAULTS` only when set."""
+    return {k: v for k, v in model.items() if not (k in NEW_MODEL_DEFAULTS and v == NEW_MODEL_DEFAULTS[k])}
 
 
 @dataclass
@@ -71,6 +86,8 @@ def identity(cfg: DictConfig) -> dict:
         if key not in NOT_IDENTITY:  # (not resolving hydra's node: its run dir names this id)
             value = cfg[key]
             data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
+    if isinstance(data.get("model"), dict):
+        data["model"] = model_identity(data["model"])
     data["algo_name"] = registry.of(cfg).name
     if data.get("task") is None:
         data["task"] = registry.of(cfg).task
@@ -126,6 +143,14 @@ def validate_model(model: DictConfig) -> None:
         raise ConfigError(f"model.timestep must be a finite number > 0 (s); got {model.timestep!r}")
     if not (math.isfinite(model.tendon_damping) and model.tendon_damping >= 0):
         raise ConfigError(f"model.tendon_damping must be a finite number >= 0 (N·s/m); got {model.tendon_damping!r}")
+    _choice("model.spring", model.spring, SPRINGS)
+    try:
+        check_stiffness_poly(model.stiffness_poly, "model.stiffness_poly")
+        check_series_stiffness(model.series_stiffness, "model.series_stiffness")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    if model.stiffness_poly is not None and model.spring != "tension_only":
+        raise ConfigError("model.stiffness_poly needs model.spring=tension_only (the polynomial acts only when stretched)")
 
 
 ConfigStore.instance().store(name="train_schema", node=TrainConfig)

@@ -38,7 +38,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl.algos.g2p.core import G2PConfig, check_config
 from tendon_rl.algos.g2p.locomotion import LocomotionConfig
 from tendon_rl.algos.ppo import PPOConfig
-from tendon_rl.config import ModelConfig, validate_model
+from tendon_rl.config import ModelConfig, model_identity, validate_model
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.files import write_atomic
@@ -116,7 +116,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
 
 def identity(cfg: DictConfig) -> dict:
     """What the numbers of an experiment depend on (not where they go, how many runs, or how batched)."""
-    return {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+    data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+    if isinstance(data.get("model"), dict):
+        data["model"] = model_identity(data["model"])
+    return data
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:
