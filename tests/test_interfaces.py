@@ -529,7 +529,8 @@ def test_flat_observation_matches_its_spec_and_loads_in_dmcontrolwrapper(task):
     spec = flat.observation_spec()
     assert list(spec) == ["observations"]
     sizes = {"joint_pos": 2, "joint_vel": 2, "tendon_length": 3, "tendon_force": 3, "activation": 3,
-             "target": 2, "chassis_pos": 2, "chassis_vel": 2}
+             "target": 2, "chassis_pos": 2, "chassis_vel": 2, "muscle_force": 3, "spring_force": 3,
+             "elastic_energy": 3}
     assert spec["observations"].shape == (sum(sizes[k] for k in OBS_KEYS[task]),)
     f, n = flat.reset(), named.reset()
     for a in [None, *_actions(3).astype(np.float64)]:
