@@ -51,3 +51,22 @@ def test_cli_takes_the_spring_options_and_refuses_bad_ones(tmp_path):
     p = cli(tmp_path / "b", "model.spring=slack")
     assert p.returncode == 2 and p.stderr.strip().count("\n") == 0
     assert "model.spring must be one of two_way, tension_only" in p.stderr
+
+
+def test_g2p_recordings_hold_each_tendons_spring_force_muscle_force_and_energy(tmp_path):
+    import numpy as np
+
+    from tendon_rl.recording import read_scalars
+
+    cfg = config("algo=g2p", "stiffness=7000", "seed=0", "algo.babbling_samples=800", "algo.epochs=2",
+                 "algo.attempt_samples=300", "model.spring=tension_only", "model.series_stiffness=1e5",
+                 "model.integrator=discrete")
+    run(cfg, tmp_path)
+    path = tmp_path / "attempt_cyclical.rrd"
+    t, spring = read_scalars(path, "scalars/spring_force")
+    _, muscle = read_scalars(path, "scalars/muscle_force")
+    _, energy = read_scalars(path, "scalars/elastic_energy")
+    assert spring.shape == muscle.shape == energy.shape == (300, 3)
+    np.testing.assert_allclose(t, np.arange(300) * 0.01, atol=1e-9)
+    assert (spring >= 0).all() and (muscle >= 0).all() and (energy >= 0).all()  # a tension-only spring pulls
+    assert (spring == 0).any() and spring.max() > 10 and energy.max() > 0.01  # slack and taut

@@ -118,10 +118,15 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         for task, rec in attempts.items():
             err = g2p.rmse(rec)[0]
             metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
-            record_trajectory(run_dir / f"attempt_{task}.rrd", model, rec["joint_pos"][0].numpy(), dt=g2p.dt,
+            joints = rec["joint_pos"][0].numpy()
+            # (series tendons' sliders drawn unstretched: the attempt records their energy)
+            qpos = np.concatenate([joints, np.zeros((len(joints), model.nq - joints.shape[1]))], axis=1)
+            record_trajectory(run_dir / f"attempt_{task}.rrd", model, qpos, dt=g2p.dt,
                               activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
                               tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
-                              name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}")
+                              name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}",
+                              extra_scalars={k: rec[k][0].numpy()
+                                             for k in ("muscle_force", "spring_force", "elastic_energy")})
         _figures(run_dir, curves, attempts, g2p.dt)
         log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
     return metrics

@@ -79,7 +79,8 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
 
     One batched simulation, driven by a TorchRL ``Collector``; returns ``[N, T]`` with
     ``joint_pos`` (after each sample), ``tendon_length``, ``tendon_force``,
-    ``activation`` (the muscles' state) and ``diverged``.
+    ``activation`` (the muscles' state), ``muscle_force``, ``spring_force``,
+    ``elastic_energy`` and ``diverged``.
     """
     from torchrl.collectors import Collector
     from torchrl.envs import StepCounter, TransformedEnv
@@ -92,7 +93,8 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
     collector = Collector(TransformedEnv(env, StepCounter()), ReplayPolicy(activations),
                           frames_per_batch=n * chunk, total_frames=n * T,
                           auto_register_policy_transforms=False)
-    keys = ["joint_pos", "tendon_length", "tendon_force", "activation", "diverged"]
+    keys = ["joint_pos", "tendon_length", "tendon_force", "activation", "muscle_force", "spring_force",
+            "elastic_energy", "diverged"]
     parts = [b["next"].select(*keys) for b in tqdm(collector, total=T // chunk, desc=desc, unit="chunk",
                                                    disable=not progress, leave=False)]
     collector.shutdown()
