@@ -26,8 +26,6 @@ reader (``rerun.chunk.RrdReader``; rerun 0.41 has no ``rerun.dataframe`` any mor
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +34,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl.envs.model import JOINTS, TENDONS
+from tendon_rl.files import atomic_path
 
 TIMELINE = "sim_time"
 
@@ -304,53 +303,42 @@ def record_trajectory(
         series["length"] = rep.ten_length
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    # A hidden, unique name beside the target (same filesystem, so os.replace is atomic);
-    # rerun creates it with the usual permissions.
-    tmp = path.parent / f".{path.name}.{uuid.uuid4().hex}.tmp"
-    stream = None
-    try:
+    # Written whole or not at all, as every result (tendon_rl.files).
+    with atomic_path(path) as tmp:
         stream = rr.RecordingStream(application_id=name, default_enabled=True)
-        if not rr.is_enabled(recording=stream):
-            raise RuntimeError("rerun logging is disabled (RERUN=off in the environment?); "
-                               f"cannot write {path}")
-        stream.save(tmp)
-        # Sample i at i * dt s, rounded to the nearest ns (rerun truncates float seconds,
-        # which would put e.g. 211 * 0.01 s at 2.109999999 s).
-        ns = np.round(np.arange(n) * dt * 1e9).astype(np.int64)
-        times = rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
+        try:
+            if not rr.is_enabled(recording=stream):
+                raise RuntimeError("rerun logging is disabled (RERUN=off in the environment?); "
+                                   f"cannot write {path}")
+            stream.save(tmp)
+            # Sample i at i * dt s, rounded to the nearest ns (rerun truncates float seconds,
+            # which would put e.g. 211 * 0.01 s at 2.109999999 s).
+            ns = np.round(np.arange(n) * dt * 1e9).astype(np.int64)
+            times = rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
-        for j, adr in joints.items():
-            color = _JOINT_COLORS.get(j, (128, 128, 128))
-            _log_series(stream, f"joints/{j}/achieved", times, qpos[:, adr],
-                        {"names": [f"{j} achieved"], "colors": [color]})
-            if target is not None:
-                pale = tuple(int(255 - _TARGET_DIM * (255 - c)) for c in color)
-                _log_series(stream, f"joints/{j}/target", times, target[:, JOINTS.index(j)],
-                            {"names": [f"{j} target"], "colors": [pale]})
-        groups = {"activation": "muscles/activation", "length": "tendons/length", "force": "tendons/force"}
-        for key, prefix in groups.items():
-            if key in series:
-                for t, tname in enumerate(TENDONS):
-                    _log_series(stream, f"{prefix}/{tname}", times, series[key][:, t],
-                                {"names": [tname], "colors": [_TENDON_COLORS[t]]})
-        for key, value in extras.items():
-            names = [key] if value.ndim == 1 else [f"{key}[{c}]" for c in range(value.shape[1])]
-            _log_series(stream, f"scalars/{key}", times, value, {"names": names})
+            for j, adr in joints.items():
+                color = _JOINT_COLORS.get(j, (128, 128, 128))
+                _log_series(stream, f"joints/{j}/achieved", times, qpos[:, adr],
+                            {"names": [f"{j} achieved"], "colors": [color]})
+                if target is not None:
+                    pale = tuple(int(255 - _TARGET_DIM * (255 - c)) for c in color)
+                    _log_series(stream, f"joints/{j}/target", times, target[:, JOINTS.index(j)],
+                                {"names": [f"{j} target"], "colors": [pale]})
+            groups = {"activation": "muscles/activation", "length": "tendons/length", "force": "tendons/force"}
+            for key, prefix in groups.items():
+                if key in series:
+                    for t, tname in enumerate(TENDONS):
+                        _log_series(stream, f"{prefix}/{tname}", times, series[key][:, t],
+                                    {"names": [tname], "colors": [_TENDON_COLORS[t]]})
+            for key, value in extras.items():
+                names = [key] if value.ndim == 1 else [f"{key}[{c}]" for c in range(value.shape[1])]
+                _log_series(stream, f"scalars/{key}", times, value, {"names": names})
 
-        _log_scene(stream, model, rep, times, contacts)
-        # Flush the batcher, then close the file sink (writes the footer) before moving.
-        stream.flush()
-        stream.disconnect()
-        stream = None
-        os.replace(tmp, path)
-    except BaseException:
-        if stream is not None:
-            try:
-                stream.disconnect()
-            except Exception:  # noqa: BLE001 - the original error matters more
-                pass
-        tmp.unlink(missing_ok=True)
-        raise
+            _log_scene(stream, model, rep, times, contacts)
+            # Flush the batcher; closing the file sink writes the footer, before the move.
+            stream.flush()
+        finally:
+            stream.disconnect()
     return path
 
 

@@ -23,24 +23,23 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
-import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import hydra
 import pandas as pd
-from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from tendon_rl.algos.g2p.core import G2PConfig, check_config
-from tendon_rl.algos.g2p.locomotion import LocomotionConfig
-from tendon_rl.algos.ppo import PPOConfig
-from tendon_rl.config import ModelConfig, model_identity, validate_model
+from tendon_rl.algos.configs import PPOConfig, WalkSearchConfig
+from tendon_rl.commands import CONFIG_DIR, check_choices, resolver_text
+from tendon_rl.config import model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
+from tendon_rl.experiments.configs import AdaptationG2PConfig
+from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
 from tendon_rl.report import REQUIRED_COLUMNS, read_results, write_report
 
@@ -51,72 +50,25 @@ BATCHES = "batches"
 NOT_IDENTITY = ("out", "progress", "runs", "runs_per_batch", "checkpoint_s")
 
 
-@dataclass
-class ReproduceConfig:
-    """An experiment of the paper, at its published protocol unless overridden."""
-
-    experiment: str = "stiffness_sweep"  # stiffness_sweep | adaptation | locomotion_g2p | locomotion_ppo
-    runs: int | None = None  # Monte Carlo runs; None: the published number (50; 100 for locomotion_g2p)
-    stiffness: list[float] | None = None  # stiffness values, N/m; None: the published ones
-    out: str | None = None  # output directory; None: results/<experiment>
-    seed: int = 0  # run i uses seed * 1e6 + i, paired across stiffness
-    runs_per_batch: int | None = None  # Monte Carlo runs (each at every K) computed together; None: the
-    # experiment's own (25; 50 for locomotion_ppo). No effect on the numbers
-    checkpoint_s: float = 60.0  # seconds between checkpoints of a PPO batch
-    progress: bool = True  # progress bars
-    g2p: G2PConfig = field(default_factory=G2PConfig)
-    locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    model: ModelConfig = field(default_factory=ModelConfig)
-
-
-ConfigStore.instance().store(name="reproduce_schema", node=ReproduceConfig)
-
-
 def resolve(cfg: DictConfig) -> DictConfig:
-    """Check ``cfg`` and fill in the experiment's defaults; :class:`ConfigError` if not allowed."""
+    """Check the whole of ``cfg`` (:class:`ConfigError` naming the first field not allowed)."""
     if cfg.experiment not in EXPERIMENTS:
         raise ConfigError(f"experiment must be one of {', '.join(EXPERIMENTS)}; got {cfg.experiment!r}")
-    exp = EXPERIMENTS[cfg.experiment]
-    cfg = cfg.copy()
-    if cfg.runs is None:
-        cfg.runs = exp.runs
-    if isinstance(cfg.runs, bool) or cfg.runs < 1:
-        raise ConfigError(f"runs must be an integer >= 1; got {cfg.runs!r}")
-    if cfg.stiffness is None:
-        cfg.stiffness = list(exp.stiffness)
-    ks = list(cfg.stiffness)
-    if not ks:
-        raise ConfigError(f"stiffness must be a non-empty list ({exp.stiffness_meaning}); got []")
-    for k in ks:
-        if not (isinstance(k, (int, float)) and math.isfinite(k) and k >= 0):
-            raise ConfigError(f"stiffness values must be finite numbers >= 0 (N/m); got {k!r}")
-    if exp.stiffness_count is not None and len(ks) != exp.stiffness_count:
-        raise ConfigError(f"stiffness must have {exp.stiffness_count} values for {exp.name} "
-                          f"({exp.stiffness_meaning}); got {len(ks)}")
-    if exp.stiffness_count is None and len(set(ks)) != len(ks):
-        raise ConfigError(f"stiffness values must be distinct; got {ks}")
-    if cfg.seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0; got {cfg.seed}")
-    if cfg.runs_per_batch is None:
-        cfg.runs_per_batch = exp.runs_per_batch
-    if isinstance(cfg.runs_per_batch, bool) or cfg.runs_per_batch < 1:
-        raise ConfigError(f"runs_per_batch must be an integer >= 1; got {cfg.runs_per_batch!r}")
-    if not (math.isfinite(cfg.checkpoint_s) and cfg.checkpoint_s >= 0):
-        raise ConfigError(f"checkpoint_s must be a finite number of seconds >= 0; got {cfg.checkpoint_s!r}")
-    validate_model(cfg.model)
-    try:
-        check_config(cfg.g2p)
-    except ConfigError as e:
-        raise ConfigError(f"g2p.{e}") from None
-    if cfg.out is None:
-        cfg.out = str(Path("results") / exp.name)
+    check(cfg, EXPERIMENTS[cfg.experiment].config)
     return cfg
+
+
+# What every experiment's identity held before each experiment had its own config: all
+# sections, at their defaults, and model.timestep. Filled in, an out written then keeps
+# its identity and resumes.
+LEGACY_IDENTITY = {"g2p": asdict(AdaptationG2PConfig()), "locomotion": asdict(WalkSearchConfig()),
+                   "ppo": asdict(PPOConfig()), "model": {"timestep": 0.01}}
 
 
 def identity(cfg: DictConfig) -> dict:
     """What the numbers of an experiment depend on (not where they go, how many runs, or how batched)."""
     data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+    data |= {k: v | data.get(k, {}) for k, v in LEGACY_IDENTITY.items()}
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
     return data
@@ -218,11 +170,31 @@ def reproduce(cfg: DictConfig) -> pd.DataFrame:
     return results.reset_index(drop=True)
 
 
-@hydra.main(version_base=None, config_path=None, config_name="reproduce_schema")
-def main(cfg: DictConfig) -> None:
+def help_text(root: DictConfig) -> str:
+    """``--help``: the experiments, then every field of the chosen one with its documentation."""
+    lines = ["python -m tendon_rl.reproduce [experiment=NAME] [OVERRIDE ...]   (--cfg job: the composed config)",
+             "", "Experiments (experiment=NAME):"]
+    lines += [f"  {e.name:<16} {e.figure}: {e.config.__doc__.split(':', 1)[1].strip()}" for e in EXPERIMENTS.values()]
+    lines += ["", f"Fields of experiment={root.experiment} (name=value now, what it is [unit]; what is allowed):"]
+    lines += describe(EXPERIMENTS[root.experiment].config, values=root)
+    return "\n".join(lines)
+
+
+OmegaConf.register_new_resolver("tendon_rl.reproduce_help", lambda *, _root_: resolver_text(help_text(_root_)),
+                                replace=True)
+
+
+@hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="reproduce")
+def _main(cfg: DictConfig) -> None:
     with one_line_errors("tendon_rl.reproduce", "the completed batches (and a PPO batch's last checkpoint) "
                          "are kept, and the same command goes on from them", cfg.out):
         reproduce(cfg)
+
+
+def main() -> None:
+    with one_line_errors("tendon_rl.reproduce", "nothing was run", "."):
+        check_choices(sys.argv[1:], "experiment", list(EXPERIMENTS))
+    _main()
 
 
 if __name__ == "__main__":

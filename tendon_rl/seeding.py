@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import torch
 
 ENV = 0  # reset noise, the env's own point-to-point targets
 BABBLING = 1  # babbling activations
@@ -41,8 +40,3 @@ def generators(seed: int | Sequence[int], n: int, stream: int) -> list[np.random
     if len(seeds) != n:
         raise ValueError(f"seed must be one integer or a list of {n} integers (one per member); got {len(seeds)}")
     return [np.random.default_rng([s, stream]) for s in seeds]
-
-
-def torch_generator(rng: np.random.Generator) -> torch.Generator:
-    """A torch generator seeded from a numpy one."""
-    return torch.Generator().manual_seed(int(rng.integers(2**62)))

@@ -1,15 +1,16 @@
 """One run: ``python -m tendon_rl.train [algo=NAME] [task=TASK] [stiffness=K] [seed=S] ...``
 
-Composes the typed config (``configs/train.yaml`` + the structured configs in Hydra's
-ConfigStore), checks it, runs the chosen algorithm, prints a one-line summary and
-writes ``metrics.json`` and the resolved ``config.yaml`` into the run directory,
-``<out>/<algo>/<run id>`` (:func:`tendon_rl.config.run_id`). A run whose complete
+Composes the typed config (``tendon_rl/configs/train.yaml`` + the structured configs in
+Hydra's ConfigStore), checks all of it, runs the chosen algorithm, prints a one-line
+summary and writes ``metrics.json`` and the resolved ``config.yaml`` into the run
+directory, ``<out>/<algo>/<run id>`` (:func:`run_id`). A run whose complete
 ``metrics.json`` is there already is not run again. Any Hydra override works, and ``-m``
 sweeps: ``python -m tendon_rl.train -m stiffness=0,7000 seed=0,1``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -20,14 +21,50 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import config_hash, run_id, validate
+from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, resolver_text
+from tendon_rl import config
+from tendon_rl.config import NOT_IDENTITY, TrainConfig, model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
+from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
 
-CONFIG_DIR = str(Path(__file__).resolve().parent.parent / "configs")
 # Metrics that measure the machine, not the run: kept apart in the record's "timing",
 # so that records of the same run compare equal wherever it ran.
 TIMING = ("seconds", "steps_per_second", "frames_per_second")
+
+
+def identity(cfg: DictConfig) -> dict:
+    """What a run computes: its resolved config without where it goes or how it is logged.
+
+    ``task`` is filled in with the algorithm's default, so naming the default task or
+    leaving it out is the same run."""
+    data = {}
+    for key in cfg:
+        if key not in NOT_IDENTITY:  # (not resolving hydra's node: its run dir names this id)
+            value = cfg[key]
+            data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
+    if isinstance(data.get("model"), dict):
+        data["model"] = model_identity(data["model"])
+    algo = algos.registry.of(cfg)
+    data["algo_name"] = algo.name
+    if data.get("task") is None:
+        data["task"] = algo.task
+    return data
+
+
+def config_hash(cfg: DictConfig) -> str:
+    """A digest of :func:`identity`: equal for the same run, different for any other."""
+    # (NaN and inf are named, not refused, here: the run directory is named before the
+    # config is checked, and the check gives the one-line error.)
+    text = json.dumps(identity(cfg), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def run_id(cfg: DictConfig) -> str:
+    """The run's directory name: readable for the fields a sweep varies, unique by digest:
+    ``<task>-k<stiffness>-s<seed>-<digest>``."""
+    data = identity(cfg)
+    return f"{data['task']}-k{data['stiffness']:g}-s{data['seed']}-{config_hash(cfg)[:10]}"
 
 
 def write_json(path: Path, data) -> None:
@@ -54,6 +91,14 @@ def completed(run_dir: Path, digest: str) -> dict | None:
     return record
 
 
+def validate(cfg: DictConfig) -> None:
+    """Raise :class:`ConfigError` naming the first field of ``cfg`` not allowed, the
+    algorithm's options and task included (``task`` unset: the algorithm's own)."""
+    algo = algos.registry.of(cfg)
+    config.validate(cfg)
+    algo.check_task(algo.task if cfg.task is None else cfg.task)
+
+
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     """Check ``cfg``, run its algorithm, write ``metrics.json`` and ``config.yaml``;
     a run already completed in ``run_dir`` is returned as it was, not run again."""
@@ -75,8 +120,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     metrics = algo.run(cfg, run_dir)
     timing = {"seconds": time.perf_counter() - start} | {k: metrics.pop(k) for k in TIMING if k in metrics}
     record = {"algo": algo.name, "task": cfg.task, "stiffness": cfg.stiffness, "seed": cfg.seed,
-              "num_envs": cfg.num_envs, "run_id": run_id(cfg), "config_hash": digest, **metrics,
-              "timing": timing}
+              "run_id": run_id(cfg), "config_hash": digest, **metrics, "timing": timing}
     write_json(run_dir / "metrics.json", record)
     return record
 
@@ -84,7 +128,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 def summary(record: dict, run_dir: Path) -> str:
     """One line: the algorithm's own summary if it has one, else the scalar metrics (and the
     mean of nested ones); curves are left to the files."""
-    algo = algos.registry.get(record.get("algo"))
+    algo = algos.registry.get(record["algo"]) if record.get("algo") in algos.names() else None
     if algo is not None and algo.summary is not None:
         return f"{algo.summary(record)} -> {run_dir}"
 
@@ -100,17 +144,38 @@ def summary(record: dict, run_dir: Path) -> str:
     return f"{', '.join(parts)} -> {run_dir}"
 
 
+def help_text(root: DictConfig) -> str:
+    """``--help``: the algorithms, then every field of this config with its documentation."""
+    algo = algos.registry.of(root)
+    lines = ["python -m tendon_rl.train [OVERRIDE ...]   (-m: a sweep; --cfg job: the composed config)", "",
+             f"algo=NAME picks the algorithm: {', '.join(algos.names())} (now: {algo.name}; its default "
+             f"task: {algo.task}).", "", "Fields (name=value now, what it is [unit]; what is allowed):"]
+    lines += describe(TrainConfig, values=root)
+    return "\n".join(lines)
+
+
 algos.load_plugins()
 OmegaConf.register_new_resolver("tendon_rl.run_id", lambda *, _root_: run_id(_root_), replace=True)
+OmegaConf.register_new_resolver("tendon_rl.train_help", lambda *, _root_: resolver_text(help_text(_root_)),
+                                replace=True)
 
 
 @hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="train")
-def main(cfg: DictConfig) -> None:
+def _main(cfg: DictConfig) -> None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    with one_line_errors("tendon_rl.train", f"{run_dir} has no metrics.json, so the same command runs it "
-                         "again (PPO resumes from its last checkpoint)", run_dir):
-        record = run(cfg, run_dir)
+    try:
+        with one_line_errors("tendon_rl.train", f"{run_dir} has no metrics.json, so the same command runs it "
+                             "again (PPO resumes from its last checkpoint)", run_dir):
+            record = run(cfg, run_dir)
+    finally:
+        remove_if_empty(run_dir)  # Hydra made it before the config was checked
     print(summary(record, run_dir))
+
+
+def main() -> None:
+    with one_line_errors("tendon_rl.train", "nothing was run", "."):
+        check_choices(sys.argv[1:], "algo", algos.names())
+    _main()
 
 
 if __name__ == "__main__":

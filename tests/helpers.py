@@ -1,5 +1,5 @@
-"""What several test files use: a real Hydra composition of the train config, and the
-train command run as a user runs it."""
+"""What several test files use: a real Hydra composition of the train and reproduce
+configs, as the command line gives them, and the train command run as a user runs it."""
 
 import os
 import subprocess
@@ -8,15 +8,25 @@ from pathlib import Path
 
 from hydra import compose, initialize_config_dir
 
-from tendon_rl.train import CONFIG_DIR
+from tendon_rl import algos
+from tendon_rl.commands import CONFIG_DIR, check_choices
+from tendon_rl.experiments import EXPERIMENTS
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def config(*overrides):
     """The composed train config with ``overrides``, as the command line would give it."""
+    check_choices(list(overrides), "algo", algos.names())
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
         return compose("train", overrides=list(overrides))
+
+
+def reproduce_config(*overrides):
+    """The composed reproduce config with ``overrides``, as the command line would give it."""
+    check_choices(list(overrides), "experiment", list(EXPERIMENTS))
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("reproduce", overrides=list(overrides))
 
 
 def cli(run_dir, *args):

@@ -7,7 +7,6 @@ import math
 import re
 import subprocess
 import sys
-import textwrap
 
 import pytest
 
@@ -15,7 +14,7 @@ from tendon_rl import algos
 from tendon_rl.errors import ConfigError
 from tendon_rl.train import run
 
-from helpers import cli, config  # noqa: E402
+from helpers import ROOT, cli, config  # noqa: E402
 TINY_SAC = ("algo=sac", "task=locomotion", "algo.total_frames=600", "algo.frames_per_batch=200",
             "algo.init_random_frames=200", "algo.batch_size=32", "algo.hidden=[64,64]")
 
@@ -44,7 +43,7 @@ def test_sac_runs_and_writes_finite_metrics(tmp_path):
 
 def test_sac_counts_finished_episodes(tmp_path):
     # Two simulations, one 1000-step locomotion episode each.
-    cfg = config("algo=sac", "task=locomotion", "num_envs=2", "algo.total_frames=2000",
+    cfg = config("algo=sac", "task=locomotion", "algo.num_envs=2", "algo.total_frames=2000",
                  "algo.frames_per_batch=500", "algo.init_random_frames=1000", "algo.batch_size=32",
                  "algo.hidden=[32]", "algo.utd_ratio=0.02")
     record = run(cfg, tmp_path)
@@ -63,52 +62,18 @@ def test_sac_counts_finished_episodes(tmp_path):
     ("algo.utd_ratio=0", "algo.utd_ratio must be a finite number > 0"),
 ])
 def test_sac_rejects_bad_values(tmp_path, override, message):
-    cfg = config(*TINY_SAC, "num_envs=2", override)
+    cfg = config(*TINY_SAC, "algo.num_envs=2", override)
     with pytest.raises(ConfigError, match=re.escape(message)):
         run(cfg, tmp_path)
     assert not (tmp_path / "metrics.json").exists()
 
 
-PLUGIN = '''
-"""An algorithm from outside tendon_rl: a few steps of the env, and a greeting."""
-from dataclasses import dataclass
-
-import tendon_rl.algos
-from tendon_rl.envs import make_env
+README = (ROOT / "README.md").read_text()
 
 
-@dataclass
-class MyConfig:
-    greeting: str = "hello"  # said back in the metrics
-    steps: int = 5  # control steps to take
-
-
-def run(cfg, run_dir):
-    env = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.num_envs, seed=cfg.seed, **cfg.model)
-    td = env.rollout(cfg.algo.steps)
-    return {"hello": cfg.algo.greeting, "steps": cfg.algo.steps,
-            "mean_chassis_x": float(td["next", "chassis_pos"][..., 0].mean())}
-
-
-tendon_rl.algos.register("mine", MyConfig, run)
-'''
-
-PYPROJECT = '''
-[build-system]
-requires = ["setuptools>=68"]
-build-backend = "setuptools.build_meta"
-
-[project]
-name = "my-algo-pkg"
-version = "0.1.0"
-dependencies = []
-
-[project.entry-points."tendon_rl.algos"]
-mine = "my_algo_pkg"
-
-[tool.setuptools]
-packages = ["my_algo_pkg"]
-'''
+def readme_block(first_line: str) -> str:
+    """The README's code block that starts with ``first_line`` (the plugin's files, as written there)."""
+    return next(b for b in re.findall(r"```\w+\n(.*?)```", README, re.S) if b.startswith(first_line))
 
 
 def pip(*args):
@@ -121,30 +86,29 @@ def installed_plugin(tmp_path_factory):
     """``my_algo_pkg`` built and installed into this environment by pip (no network), then removed."""
     pkg_dir = tmp_path_factory.mktemp("plugin") / "my_algo_pkg"
     (pkg_dir / "my_algo_pkg").mkdir(parents=True)
-    (pkg_dir / "pyproject.toml").write_text(textwrap.dedent(PYPROJECT))
-    (pkg_dir / "my_algo_pkg" / "__init__.py").write_text(textwrap.dedent(PLUGIN))
+    (pkg_dir / "pyproject.toml").write_text(readme_block("# my_algo_pkg/pyproject.toml"))
+    (pkg_dir / "my_algo_pkg" / "__init__.py").write_text(readme_block("# my_algo_pkg/__init__.py"))
     try:
         out = pip("install", "--no-deps", "--no-build-isolation", "--no-index", str(pkg_dir))
         assert out.returncode == 0, out.stdout + out.stderr
         yield pkg_dir
     finally:
-        out = pip("uninstall", "-y", "my-algo-pkg")
+        out = pip("uninstall", "-y", "my_algo_pkg")
         assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_external_package_registers_an_algorithm(installed_plugin, tmp_path):
-    out = cli(tmp_path, "algo=mine", "algo.greeting=hi", "task=locomotion", "num_envs=2")
+    out = cli(tmp_path, "algo=mine", "algo.steps=50", "algo.num_envs=2")  # the README's command, on 2 envs
     assert out.returncode == 0, out.stderr
     record = json.loads((tmp_path / "metrics.json").read_text())
-    assert record["algo"] == "mine" and record["hello"] == "hi" and record["steps"] == 5
-    assert record["task"] == "locomotion" and record["num_envs"] == 2
+    assert record["algo"] == "mine" and record["steps"] == 50 and record["num_envs"] == 2
+    assert record["task"] == "locomotion"
     assert math.isfinite(record["mean_chassis_x"])
-    assert "hello=hi" in out.stdout
+    assert "steps=50" in out.stdout
 
     listed = cli(tmp_path / "nope", "algo=nope")
-    assert listed.returncode != 0
-    assert "Available options in 'algo'" in listed.stderr
-    available = listed.stderr.split("Available options in 'algo'", 1)[1].split()
+    assert listed.returncode == 2
+    available = listed.stderr.split("algo must be one of", 1)[1].split(";")[0].replace(",", " ").split()
     assert {"mine", "sac", "random", "g2p"} <= set(available), listed.stderr
 
 

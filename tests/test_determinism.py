@@ -2,8 +2,8 @@
 ``python -m tendon_rl.train`` gives exactly what it gives inside a batch of
 ``python -m tendon_rl.reproduce`` (run i of an experiment has seed ``seed * 1e6 + i``)."""
 
-from hydra import compose, initialize_config_dir
-from helpers import ROOT, config
+from helpers import config
+from helpers import reproduce_config as composed
 
 from tendon_rl.reproduce import reproduce
 from tendon_rl.train import run
@@ -12,8 +12,7 @@ G2P = {"babbling_samples": 1200, "babbling_discard": 200, "epochs": 2, "attempt_
 
 
 def reproduce_config(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        return compose("reproduce_schema", overrides=[*overrides, "progress=false"])
+    return composed(*overrides, "progress=false")
 
 
 def test_g2p_alone_equals_g2p_in_a_batch_bit_for_bit(tmp_path):

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from tendon_rl.errors import ConfigError
 from tendon_rl.reproduce import reproduce
@@ -28,24 +27,24 @@ def cli(module, *args, preexec_fn=None):
 
 
 def test_a_completed_run_is_not_run_again(tmp_path):
-    first = cli("tendon_rl.train", f"out={tmp_path}", "steps=20", "stiffness=2000")
+    first = cli("tendon_rl.train", f"out={tmp_path}", "algo.steps=20", "stiffness=2000")
     assert first.returncode == 0, first.stderr
     (metrics,) = tmp_path.rglob("metrics.json")
     before = metrics.stat().st_mtime_ns
-    again = cli("tendon_rl.train", f"out={tmp_path}", "steps=20", "stiffness=2000.0", "task=babble")  # same run
+    again = cli("tendon_rl.train", f"out={tmp_path}", "algo.steps=20", "stiffness=2000.0", "task=babble")  # same run
     assert again.returncode == 0 and "is complete; not run again" in again.stderr
     assert metrics.stat().st_mtime_ns == before and again.stdout == first.stdout
-    other = cli("tendon_rl.train", f"out={tmp_path}", "steps=20", "stiffness=2001")
+    other = cli("tendon_rl.train", f"out={tmp_path}", "algo.steps=20", "stiffness=2001")
     assert other.returncode == 0 and "not run again" not in other.stderr
     assert len(list(tmp_path.rglob("metrics.json"))) == 2
 
 
 def test_a_damaged_metrics_file_is_not_taken_as_complete(tmp_path):
-    assert cli("tendon_rl.train", f"out={tmp_path}", "steps=20").returncode == 0
+    assert cli("tendon_rl.train", f"out={tmp_path}", "algo.steps=20").returncode == 0
     (metrics,) = tmp_path.rglob("metrics.json")
     good = json.loads(metrics.read_text())
     metrics.write_text(metrics.read_text()[:40])  # truncated
-    p = cli("tendon_rl.train", f"out={tmp_path}", "steps=20")
+    p = cli("tendon_rl.train", f"out={tmp_path}", "algo.steps=20")
     assert p.returncode == 0 and "metrics.json is unreadable" in p.stderr and "running again" in p.stderr
     redone = json.loads(metrics.read_text())
     assert {k: v for k, v in redone.items() if k != "timing"} == {k: v for k, v in good.items() if k != "timing"}
@@ -54,7 +53,7 @@ def test_a_damaged_metrics_file_is_not_taken_as_complete(tmp_path):
 def test_an_output_path_that_is_not_a_directory_is_refused(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
-    p = cli("tendon_rl.train", f"out={blocker / 'runs'}", "steps=20")
+    p = cli("tendon_rl.train", f"out={blocker / 'runs'}", "algo.steps=20")
     assert p.returncode == 1 and "Not a directory" in p.stderr and str(blocker) in p.stderr
     assert blocker.read_text() == "not a directory"
 
@@ -113,9 +112,7 @@ def test_misspelt_keys_and_wrong_types_are_composition_errors(tmp_path, arg, mes
     assert not (tmp_path / "x").exists()
 
 
-def config_of(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        return compose("reproduce_schema", overrides=list(overrides))
+from helpers import reproduce_config as config_of  # noqa: E402
 
 
 def test_a_truncated_results_file_is_refused_by_the_report(tmp_path):

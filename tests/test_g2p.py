@@ -9,6 +9,7 @@ from tensordict import TensorDict
 
 from tendon_rl import seeding, targets
 from tendon_rl.algos.babbling import BabblingCollector, babbling_signal
+from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.algos.g2p.inverse_map import InverseMapLoss, InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import make_model
@@ -92,12 +93,12 @@ def _data(seed, n=600):
 def test_an_ensemble_trains_each_map_exactly_as_alone():
     seeds = [3, 4, 5]
     rngs = seeding.generators(seeds, 3, seeding.MAP)
-    ens = InverseMapTrainer(make_inverse_map([seeding.torch_generator(r) for r in rngs]), rngs)
+    ens = InverseMapTrainer(make_inverse_map([torch_generator(r) for r in rngs]), rngs)
     data = torch.stack([_data(s) for s in seeds])
     curves = ens.fit(data, 3)
     for i, s in enumerate(seeds):
         rng = seeding.generators([s], 1, seeding.MAP)
-        alone = InverseMapTrainer(make_inverse_map([seeding.torch_generator(r) for r in rng]), rng)
+        alone = InverseMapTrainer(make_inverse_map([torch_generator(r) for r in rng]), rng)
         c = alone.fit(data[i:i + 1], 3)
         np.testing.assert_array_equal(curves["train_mse"][i], c["train_mse"][0])
         np.testing.assert_array_equal(curves["val_mse"][i], c["val_mse"][0])
@@ -108,7 +109,7 @@ def test_an_ensemble_trains_each_map_exactly_as_alone():
 
 def test_training_follows_the_protocol_split_and_batches():
     rng = seeding.generators([0], 1, seeding.MAP)
-    tr = InverseMapTrainer(make_inverse_map([seeding.torch_generator(r) for r in rng]), rng)
+    tr = InverseMapTrainer(make_inverse_map([torch_generator(r) for r in rng]), rng)
     tr.fit(_data(0, 1000)[None], 2)
     state = tr.optimizer.state[next(tr.inverse_map.parameters())]
     assert int(state["step"]) == 2 * math.ceil(800 / 32)  # 80 % train, minibatch 32

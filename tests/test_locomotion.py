@@ -76,7 +76,7 @@ class _Scripted:
         return r, np.ones(len(ids)), np.zeros(len(ids), bool)
 
 
-def _search(monkeypatch, rewards, cfg=L.LocomotionConfig(max_exploration=5, exploitation=3)):
+def _search(monkeypatch, rewards, cfg=L.WalkSearchConfig(max_exploration=5, exploitation=3)):
     walker = _Scripted(rewards)
     monkeypatch.setattr(L, "Walker", lambda g2p, stiffness, cfg: walker)
     g2p = type("G", (), {"runs": len(rewards), "seeds": list(range(len(rewards)))})()
@@ -110,6 +110,6 @@ def test_search_with_babbled_maps_runs_end_to_end():
     g2p = G2P(cfg, [0, 0], progress=False)
     g2p.babble([0.0, 4000.0])
     g2p.fit()
-    out = L.search(g2p, [0.0, 4000.0], L.LocomotionConfig(max_exploration=3, exploitation=2))
+    out = L.search(g2p, [0.0, 4000.0], L.WalkSearchConfig(max_exploration=3, exploitation=2))
     assert out["exploration_attempts"].min() >= 1 and out["exploration_attempts"].max() <= 3
     assert np.isfinite(out["reward"]).all() and (out["energy"] >= 0).all()

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
 
 from tendon_rl.errors import ConfigError
 from tendon_rl.report import read_results
@@ -19,9 +18,7 @@ TINY = ["g2p.babbling_samples=800", "g2p.epochs=2", "g2p.refine_epochs=1", "g2p.
         "progress=false"]
 
 
-def config(*overrides):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        return compose("reproduce_schema", overrides=list(overrides))
+from helpers import reproduce_config as config  # noqa: E402
 
 
 def test_stiffness_sweep_writes_tidy_results_figures_and_report(tmp_path):
@@ -67,13 +64,15 @@ def test_adaptation_writes_errors_per_attempt_and_condition(tmp_path):
     (["model.integrator=rk9"], "model.integrator must be one of"),
     (["g2p.epochs=0"], "g2p.epochs must be an integer >= 1; got 0"),
     (["runs_per_batch=0"], "runs_per_batch must be an integer >= 1; got 0"),
-    (["checkpoint_s=-1"], "checkpoint_s must be a finite number of seconds >= 0; got -1.0"),
+    (["experiment=locomotion_ppo", "checkpoint_s=-1"], "checkpoint_s must be a finite number of seconds >= 0; got -1.0"),
     (["g2p.val_fraction=1.5"], "g2p.val_fraction must be in [0, 1)"),
+    (["experiment=locomotion_ppo", "ppo.rollout=100"], "ppo.rollout (100) must be a multiple of minibatch (64)"),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, overrides, message):
     out = tmp_path / "out"
+    tiny = ["progress=false"] if "experiment=locomotion_ppo" in overrides else TINY  # PPO has no g2p.*
     with pytest.raises(ConfigError) as e:
-        reproduce(config(*TINY, *overrides, f"out={out}"))
+        reproduce(config(*tiny, *overrides, f"out={out}"))
     assert message in str(e.value)
     assert not out.exists()
 

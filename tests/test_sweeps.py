@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # Ray on one machine, loopback only (its single-node mode), and no usage statistics sent.
 ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled", RAY_USAGE_STATS_ENABLED="0",
            RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0")
-SWEEP = ("task=cyclical", "steps=300", "stiffness=0,2000", "seed=0,1")
+SWEEP = ("task=cyclical", "algo.steps=300", "stiffness=0,2000", "seed=0,1")
 N_RUNS = 4
 
 
@@ -131,7 +131,7 @@ def test_local_ray_instance_skips_completed_runs_and_reports_errors(joblib_sweep
     out = tmp_path / "sweep"
     shutil.copytree(jout, out)
     # address=null: a local instance of its own, started for the sweep and stopped after it
-    p = command("tendon_rl.train", "-m", f"out={out}", "task=cyclical", "steps=300", "stiffness=0,2000,-1",
+    p = command("tendon_rl.train", "-m", f"out={out}", "task=cyclical", "algo.steps=300", "stiffness=0,2000,-1",
                 "seed=0", "hydra/launcher=ray", "hydra.launcher.local_cpus=2")
     assert "Started a local Ray instance" in p.stderr
     assert p.returncode == 2, p.stderr[-3000:]  # as a single run with stiffness=-1 exits

@@ -7,9 +7,8 @@ import yaml
 from omegaconf import OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.config import validate
 from tendon_rl.errors import ConfigError
-from tendon_rl.train import run
+from tendon_rl.train import run, validate
 
 from helpers import cli, config  # noqa: E402
 
@@ -28,8 +27,9 @@ def test_composition_defaults_and_overrides():
 @pytest.mark.parametrize("override, message", [
     ("stiffness=abc", "stiffness=abc"),
     ("stifness=5", "stifness"),
-    ("algo=nope", "Available options in 'algo'"),
-    ("num_envs=1.5", "num_envs"),
+    ("algo.num_envs=1.5", "num_envs"),
+    ("num_envs=2", "num_envs"),  # an option of the algorithms that read it: algo.num_envs
+    ("model.timestep=0.005", "timestep"),  # removed: the tasks are defined at the published 0.01 s
 ])
 def test_composition_errors(override, message):
     with pytest.raises(Exception) as e:
@@ -42,19 +42,21 @@ def test_composition_errors(override, message):
     ("stiffness=-1", "stiffness must be a finite number >= 0 (N/m); got -1.0"),
     ("stiffness=inf", "stiffness must be a finite number >= 0"),
     ("task=swim", "task must be one of babble, cyclical, p2p, walk, locomotion; got 'swim'"),
-    ("num_envs=0", "num_envs must be an integer >= 1; got 0"),
-    ("steps=0", "steps must be an integer >= 1; got 0"),
-    ("model.timestep=0", "model.timestep must be a finite number > 0"),
+    ("stiffness=nan", "stiffness must be a finite number >= 0 (N/m); got nan"),
+    ("algo.num_envs=0", "algo.num_envs must be an integer >= 1; got 0"),
+    ("algo.steps=0", "algo.steps must be an integer >= 1; got 0"),
+    ("model.tendon_damping=-1", "model.tendon_damping must be a finite number >= 0 (N·s/m); got -1.0"),
     ("wandb.mode=cloud", "wandb.mode must be one of disabled, offline, online"),
+    ("algo=nope", "algo must be one of g2p, ppo, random, sac; got 'nope'"),
 ])
 def test_validation_names_the_field(override, message):
     with pytest.raises(ConfigError) as e:
-        validate(config("task=babble", override))
+        validate(config("task=babble", override))  # (an unknown algo is refused before composing)
     assert message in str(e.value)
 
 
 def test_run_writes_metrics_and_resolved_config(tmp_path):
-    cfg = config("task=walk", "stiffness=4000", "num_envs=2", "steps=150", "seed=1")
+    cfg = config("task=walk", "stiffness=4000", "algo.num_envs=2", "algo.steps=150", "seed=1")
     record = run(cfg, tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics == record
@@ -66,9 +68,9 @@ def test_run_writes_metrics_and_resolved_config(tmp_path):
 
 
 def test_same_seed_same_numbers(tmp_path):
-    a = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "a")
-    b = run(config("task=p2p", "steps=200", "seed=5", "num_envs=2"), tmp_path / "b")
-    c = run(config("task=p2p", "steps=200", "seed=6", "num_envs=2"), tmp_path / "c")
+    a = run(config("task=p2p", "algo.steps=200", "seed=5", "algo.num_envs=2"), tmp_path / "a")
+    b = run(config("task=p2p", "algo.steps=200", "seed=5", "algo.num_envs=2"), tmp_path / "b")
+    c = run(config("task=p2p", "algo.steps=200", "seed=6", "algo.num_envs=2"), tmp_path / "c")
     drop = lambda r: {k: v for k, v in r.items() if k != "timing"}  # noqa: E731
     assert drop(a) == drop(b)
     assert a["mean_reward"] != c["mean_reward"]
@@ -85,18 +87,40 @@ def test_cli_runs_a_task_and_prints_one_line(tmp_path):
     assert OmegaConf.load(tmp_path / "config.yaml").task == "cyclical"
 
 
-def test_cli_bad_value_is_one_line_naming_the_field(tmp_path):
-    p = cli(tmp_path, "stiffness=-1")
+@pytest.mark.parametrize("value, shown", [("-1", "-1.0"), ("inf", "inf"), ("nan", "nan")])
+def test_cli_bad_value_is_one_line_naming_the_field(tmp_path, value, shown):
+    p = cli(tmp_path / "run", f"stiffness={value}")
     assert p.returncode == 2
-    assert p.stderr.strip() == "tendon_rl.train: error: stiffness must be a finite number >= 0 (N/m); got -1.0"
-    assert not (tmp_path / "metrics.json").exists()
+    assert p.stderr.strip() == f"tendon_rl.train: error: stiffness must be a finite number >= 0 (N/m); got {shown}"
+    assert not (tmp_path / "run").exists()  # the run directory Hydra made is not left behind
+
+
+def test_help_documents_every_field_with_its_unit():
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
+    for command, args in (("tendon_rl.train", ["algo=ppo"]), ("tendon_rl.reproduce", [])):
+        p = subprocess.run([sys.executable, "-m", command, *args, "--help"], capture_output=True, text=True,
+                           cwd=ROOT, timeout=120)
+        assert p.returncode == 0, p.stderr
+        fields = dict(line.split(None, 1) for line in p.stdout.splitlines() if line.startswith("  "))
+        if command == "tendon_rl.train":
+            assert fields["stiffness=0"].startswith("parallel tendon stiffness K [N/m]")
+            assert fields["algo.rollout=256"].startswith("steps per run between updates")
+            assert "[steps]; an integer >= 1" in fields["algo.rollout=256"]
+        else:
+            assert {"stiffness_sweep", "adaptation", "locomotion_g2p", "locomotion_ppo"} <= set(fields)
+            assert fields["g2p.babbling_samples=18000"].endswith("[samples]; an integer >= 1")
+        assert all(doc.strip() for doc in fields.values())  # every field says what it is
 
 
 def test_cli_unknown_algo_lists_the_available_ones(tmp_path):
-    p = cli(tmp_path, "algo=nope")
-    assert p.returncode != 0
-    assert "Could not find 'algo/nope'" in p.stderr and "Available options in 'algo'" in p.stderr
-    assert "\trandom" in p.stderr
+    p = cli(tmp_path / "run", "algo=nope")
+    assert p.returncode == 2
+    assert p.stderr.strip() == "tendon_rl.train: error: algo must be one of g2p, ppo, random, sac; got 'nope'"
+    assert not (tmp_path / "run").exists()
 
 
 def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
@@ -110,6 +134,7 @@ def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
     record = run(cfg, tmp_path)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics == record and metrics["algo"] == "g2p" and len(metrics["train_mse"]) == 2
+    assert metrics["task"] == "air" and metrics["run_id"].startswith("air-k7000-s0-")  # what the run did
     for task in ("cyclical", "p2p"):
         assert set(metrics[f"rmse_{task}"]) == {"hip", "knee", "mean"}
         assert 0 < metrics[f"rmse_{task}"]["mean"] < 3
@@ -123,7 +148,7 @@ def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
 
 
 def test_g2p_refuses_the_ppo_task(tmp_path):
-    with pytest.raises(ConfigError, match="algo=g2p: task must be one of babble, cyclical, p2p, walk"):
+    with pytest.raises(ConfigError, match="algo=g2p: task must be one of air, walk"):
         run(config("algo=g2p", "task=locomotion"), tmp_path)
 
 

@@ -20,15 +20,14 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from hydra import compose, initialize_config_dir  # noqa: E402
 
+from tendon_rl.commands import CONFIG_DIR  # noqa: E402
 from tendon_rl.experiments import stiffness_sweep  # noqa: E402
 from tendon_rl.reproduce import resolve  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
 
 def config(*overrides):
-    with initialize_config_dir(config_dir=os.path.join(ROOT, "configs"), version_base=None):
-        return resolve(compose("reproduce_schema", overrides=["progress=false", *overrides]))
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return resolve(compose("reproduce", overrides=["progress=false", *overrides]))
 
 
 def main() -> None:

@@ -1,9 +1,18 @@
-"""Algorithms, registered by name (see :mod:`tendon_rl.algos.registry`)."""
+"""Algorithms, registered by name (see :mod:`tendon_rl.algos.registry`).
 
-from tendon_rl.algos import random_activation  # noqa: F401  (registers algo=random)
-from tendon_rl.algos.g2p import algo as _g2p  # noqa: F401  (registers algo=g2p)
-from tendon_rl.algos import ppo as _ppo  # noqa: F401  (registers algo=ppo)
-from tendon_rl.algos import sac as _sac  # noqa: F401  (registers algo=sac)
+tendon_rl's own register here with their options (:mod:`tendon_rl.algos.configs`) and
+where their code lives, which is imported when a run starts.
+"""
+
+from tendon_rl.algos.configs import G2PAlgoConfig, PPOConfig, RandomConfig, SACConfig
 from tendon_rl.algos.registry import load_plugins, names, register
+
+register("random", RandomConfig, "tendon_rl.algos.random_activation:run")
+# G2P's runs are named by what they do: "air" (babbling, then a cyclical and a p2p attempt) or "walk".
+register("g2p", G2PAlgoConfig, "tendon_rl.algos.g2p.algo:run", task="air", tasks=("air", "walk"),
+         about="air: babble, then a cyclical and a point-to-point attempt in the air; walk: the locomotion search")
+register("ppo", PPOConfig, "tendon_rl.algos.ppo.algo:run", task="locomotion", tasks=("locomotion",),
+         about="the gantry body", summary="tendon_rl.algos.ppo.algo:summary")
+register("sac", SACConfig, "tendon_rl.algos.sac:run", task="locomotion")
 
 __all__ = ["load_plugins", "names", "register"]

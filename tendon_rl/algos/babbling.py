@@ -12,8 +12,8 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from tendon_rl import seeding
+from tendon_rl.algos.configs import P_JUMP
 
-P_JUMP = 0.01
 MUSCLES = 3
 CHUNK = 1000  # babbling samples per simulation in one collected batch (at most)
 

@@ -10,10 +10,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 
 ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": torch.sigmoid, None: lambda x: x}
+
+
+def torch_generator(rng: np.random.Generator) -> torch.Generator:
+    """A torch generator seeded from a numpy one (a member's stream, see :mod:`tendon_rl.seeding`)."""
+    return torch.Generator().manual_seed(int(rng.integers(2**62)))
 
 
 class EnsembleMLP(nn.Module):

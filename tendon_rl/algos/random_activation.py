@@ -9,7 +9,6 @@ task, a stiffness and the machinery work.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,30 +17,16 @@ from torchrl.collectors import Collector
 from torchrl.envs import StepCounter, TransformedEnv
 from tqdm import tqdm
 
-from tendon_rl.algos.babbling import P_JUMP, babbling_policy
+from tendon_rl.algos.babbling import babbling_policy
 from tendon_rl.algos.common import Episodes, logger
-from tendon_rl.algos.registry import register
-from tendon_rl.errors import ConfigError
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import get_task
 
 
-@dataclass
-class RandomConfig:
-    """Random piecewise-constant activations (motor babbling)."""
-
-    p_jump: float = P_JUMP  # probability per control step that a muscle's level jumps
-    chunk: int = 100  # control steps per simulation in one collected batch
-
-
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    if not 0.0 <= cfg.algo.p_jump <= 1.0:
-        raise ConfigError(f"algo.p_jump must be in [0, 1]; got {cfg.algo.p_jump!r}")
-    if cfg.algo.chunk < 1:
-        raise ConfigError(f"algo.chunk must be an integer >= 1; got {cfg.algo.chunk!r}")
     task = get_task(cfg.task)
-    steps = cfg.steps or task.time_limit
-    n = cfg.num_envs
+    steps = cfg.algo.steps or task.time_limit
+    n = cfg.algo.num_envs
     env = TransformedEnv(
         make_env(cfg.task, stiffness=cfg.stiffness, num_envs=n, seed=cfg.seed, **cfg.model),
         StepCounter())
@@ -74,5 +59,3 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
     return metrics
 
-
-register("random", RandomConfig, run)

@@ -1,14 +1,17 @@
 """Algorithms by name: ``algo=<name>`` on the command line picks one.
 
-An algorithm is a config dataclass (its typed, documented options) and a function
-``run(cfg, run_dir) -> dict`` of metrics. Registering stores the config in Hydra's
-ConfigStore under group ``algo``. tendon_rl's own algorithms register on import of
+An algorithm is a config dataclass (its typed, documented options; see
+:mod:`tendon_rl.fields`) and a function ``run(cfg, run_dir) -> dict`` of metrics, given
+itself or as ``"module:function"``, imported when a run starts: composing and checking a
+config imports no algorithm's code. Registering stores the config in Hydra's ConfigStore
+under group ``algo``. tendon_rl's own algorithms register on import of
 :mod:`tendon_rl.algos`; another package registers its own by naming a module in the
 ``tendon_rl.algos`` entry-point group, which :func:`load_plugins` imports.
 """
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, is_dataclass
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -16,6 +19,9 @@ from typing import Callable
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
+
+from tendon_rl.envs.tasks import TASKS
+from tendon_rl.errors import ConfigError
 
 Run = Callable[[DictConfig, Path], dict]
 Summary = Callable[[dict], str]
@@ -25,21 +31,47 @@ Summary = Callable[[dict], str]
 class Algo:
     name: str
     config: type
-    run: Run
+    run_by: Run | str  # the function, or where it lives: "module:function"
     task: str = "babble"  # the task a run gets when the command line names none
-    summary: Summary | None = None  # the run's record -> its one-line summary, quantities with units
+    summary_by: Summary | str | None = None  # the run's record -> its one-line summary, quantities with units
+    tasks: tuple[str, ...] | None = None  # what it runs on; None: every task of the leg
+    about: str = ""  # what ``tasks`` means, for the error naming them
+
+    def run(self, cfg: DictConfig, run_dir: Path) -> dict:
+        return _function(self.run_by)(cfg, run_dir)
+
+    @property
+    def summary(self) -> Summary | None:
+        return None if self.summary_by is None else _function(self.summary_by)
+
+    def check_task(self, task: str) -> None:
+        if self.tasks is None and task not in TASKS:
+            raise ConfigError(f"task must be one of {', '.join(TASKS)}; got {task!r}")
+        if self.tasks is not None and task not in self.tasks:
+            raise ConfigError(f"algo={self.name}: task must be one of {', '.join(self.tasks)}"
+                              f"{f' ({self.about})' if self.about else ''}; got {task!r}")
+
+
+def _function(f):
+    """``f``, or the function ``"module:function"`` names (its module imported now)."""
+    if isinstance(f, str):
+        module, _, name = f.partition(":")
+        f = getattr(importlib.import_module(module), name)
+    return f
 
 
 _ALGOS: dict[str, Algo] = {}
 
 
-def register(name: str, config: type, run: Run, task: str = "babble", summary: Summary | None = None) -> None:
+def register(name: str, config: type, run: Run | str, task: str = "babble", tasks=None, about: str = "",
+             summary: Summary | str | None = None) -> None:
     """Make ``algo=name`` run ``run`` with options ``config`` (a dataclass), on ``task``
-    unless the command line names another; ``summary`` (optional) writes the line
-    ``train`` prints for a run's record (else: its scalar metrics)."""
+    unless the command line names another (one of ``tasks``, if given); ``summary``
+    (optional) writes the line ``train`` prints for a run's record (else: its scalar
+    metrics). ``run`` and ``summary`` may be given as ``"module:function"``."""
     if not is_dataclass(config):
         raise TypeError(f"algo {name!r}: config must be a dataclass; got {config!r}")
-    _ALGOS[name] = Algo(name, config, run, task, summary)
+    _ALGOS[name] = Algo(name, config, run, task, summary, None if tasks is None else tuple(tasks), about)
     ConfigStore.instance().store(group="algo", name=name, node=config)
 
 
@@ -47,9 +79,11 @@ def names() -> list[str]:
     return sorted(_ALGOS)
 
 
-def get(name: str) -> Algo | None:
-    """The algorithm registered as ``name``, or None."""
-    return _ALGOS.get(name)
+def get(name: str) -> Algo:
+    """The algorithm registered as ``name``; :class:`ConfigError` listing the names if none is."""
+    if name not in _ALGOS:
+        raise ConfigError(f"algo must be one of {', '.join(names())}; got {name!r}")
+    return _ALGOS[name]
 
 
 def of(cfg: DictConfig) -> Algo:

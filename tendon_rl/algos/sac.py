@@ -4,8 +4,8 @@ The batched env of the task (``num_envs`` simulations), its named observations
 concatenated into ``observation`` (``CatTensors``), a TanhNormal actor on [0, 1]
 activations, twin Q critics, ``SACLoss`` with ``SoftUpdate`` target critics, a
 ``ReplayBuffer`` on a ``LazyTensorStorage`` and a ``Collector`` that acts at random for
-the first ``init_random_frames`` frames. One module and one ``register`` call: the
-pattern for adding an algorithm.
+the first ``init_random_frames`` frames. Its options (:class:`SACConfig`) are in
+:mod:`tendon_rl.algos.configs` and it registers in :mod:`tendon_rl.algos`.
 
     python -m tendon_rl.train algo=sac task=locomotion algo.total_frames=50000
 
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +32,7 @@ from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.common import logger, single_threaded
-from tendon_rl.algos.registry import register
-from tendon_rl.errors import ConfigError
+from tendon_rl.algos.configs import SACConfig  # noqa: F401  (its options; registered in tendon_rl.algos)
 from tendon_rl.envs import make_env
 
 # Observation entries the policy sees: the chassis and joints where the body has a
@@ -42,58 +40,6 @@ from tendon_rl.envs import make_env
 CHASSIS_KEYS = ("chassis_pos", "chassis_vel", "joint_pos", "joint_vel")
 AIR_KEYS = ("joint_pos", "joint_vel", "tendon_length", "activation")
 LAST_EPISODES = 10  # episode_return_mean is over at most this many last finished episodes
-
-
-@dataclass
-class SACConfig:
-    """Soft Actor-Critic (twin Q critics, learned temperature) on any task."""
-
-    hidden: list[int] = field(default_factory=lambda: [256, 256])  # hidden layer widths of the actor and of each critic
-    lr: float = 3e-4  # Adam learning rate of the actor, the critics and the temperature
-    batch_size: int = 256  # transitions sampled from the buffer per gradient step
-    buffer_size: int = 100_000  # replay buffer capacity, transitions (oldest overwritten)
-    gamma: float = 0.99  # discount factor per control step, in [0, 1]
-    tau: float = 0.005  # Polyak factor of the target critics' soft update, in (0, 1]
-    alpha_init: float = 1.0  # initial entropy temperature (then learned)
-    total_frames: int = 20_000  # transitions collected over the run, all simulations together
-    frames_per_batch: int = 1000  # transitions per collector batch (a multiple of num_envs)
-    utd_ratio: float = 0.25  # gradient steps per collected transition (update-to-data ratio)
-    init_random_frames: int = 5000  # first transitions taken with uniform random actions; training starts after them
-
-
-def _positive_int(name: str, value, low: int = 1) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ConfigError(f"algo.{name} must be an integer >= {low}; got {value!r}")
-
-
-def _number(name: str, value, low: float, high: float, low_open: bool, what: str) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > low if low_open else value >= low) and value <= high
-    if not ok:
-        raise ConfigError(f"algo.{name} must be {what}; got {value!r}")
-
-
-def check_config(cfg: DictConfig) -> None:
-    """Raise :class:`ConfigError` naming the first ``algo.*`` value that is not allowed."""
-    a = cfg.algo
-    if len(a.hidden) < 1:
-        raise ConfigError(f"algo.hidden must be a non-empty list of integers >= 1; got {list(a.hidden)!r}")
-    for width in a.hidden:
-        if isinstance(width, bool) or not isinstance(width, int) or width < 1:
-            raise ConfigError(f"algo.hidden must be a non-empty list of integers >= 1; got {list(a.hidden)!r}")
-    _number("lr", a.lr, 0.0, math.inf, True, "a finite number > 0")
-    _positive_int("batch_size", a.batch_size)
-    _positive_int("buffer_size", a.buffer_size, a.batch_size)
-    _number("gamma", a.gamma, 0.0, 1.0, False, "a number in [0, 1]")
-    _number("tau", a.tau, 0.0, 1.0, True, "a number in (0, 1]")
-    _number("alpha_init", a.alpha_init, 0.0, math.inf, True, "a finite number > 0")
-    _positive_int("frames_per_batch", a.frames_per_batch, cfg.num_envs)
-    if a.frames_per_batch % cfg.num_envs:
-        raise ConfigError(f"algo.frames_per_batch must be a multiple of num_envs={cfg.num_envs}; "
-                          f"got {a.frames_per_batch!r}")
-    _positive_int("total_frames", a.total_frames, a.frames_per_batch)
-    _number("utd_ratio", a.utd_ratio, 0.0, math.inf, True, "a finite number > 0")
-    _positive_int("init_random_frames", a.init_random_frames, 0)
 
 
 def observation_keys(env) -> list[str]:
@@ -128,7 +74,6 @@ def _finite(x) -> float | None:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    check_config(cfg)
     with single_threaded(), logger(cfg, run_dir, name=f"sac_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
         metrics = _train(cfg, log)
         log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
@@ -141,7 +86,7 @@ def _train(cfg: DictConfig, log) -> dict:
     # Network init, action sampling, random frames and buffer sampling use torch's global generator.
     torch.manual_seed(int(rng.integers(2**62)))
 
-    base = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.num_envs, seed=cfg.seed, **cfg.model)
+    base = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.algo.num_envs, seed=cfg.seed, **cfg.model)
     keys = observation_keys(base)
     env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
     actor, qvalue = make_modules(env, a.hidden)
@@ -204,5 +149,3 @@ def _train(cfg: DictConfig, log) -> dict:
         **losses,
     }
 
-
-register("sac", SACConfig, run, task="locomotion")

@@ -1,41 +1,38 @@
-"""The paper's experiments by name: each module has ``NAME`` and ``run(cfg) -> rows``.
+"""The paper's experiments by name: ``experiment=NAME`` picks one (a Hydra config group).
 
-Defaults per experiment (runs and stiffness values) are the published protocol.
+Each is a typed config with its published defaults (:mod:`tendon_rl.experiments.configs`)
+and a module with ``run(cfg, runs, checkpoint) -> rows``, imported when the work starts.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tendon_rl.envs.model import PUBLISHED_STIFFNESS
+from hydra.core.config_store import ConfigStore
+
+from tendon_rl.experiments.configs import (AdaptationConfig, LocomotionG2PConfig, LocomotionPPOConfig,
+                                           StiffnessSweepConfig)
 
 
 @dataclass(frozen=True)
 class Experiment:
     name: str
-    module: str  # where run(cfg) lives
-    runs: int  # Monte Carlo runs by default
-    stiffness: tuple[float, ...]  # stiffness values by default, N/m
+    config: type  # its options and their defaults (the published protocol)
+    module: str  # where run(cfg, runs, checkpoint) lives
     figure: str  # what it reproduces
-    stiffness_meaning: str = "the stiffness values swept, N/m"
-    stiffness_count: int | None = None  # exactly this many values, if fixed
-    # Monte Carlo runs per batch by default: large enough that a batch's fixed costs (the
-    # Python loops of babbling, training and attempts) stay small, small enough that a
-    # killed experiment loses at most a few minutes. PPO checkpoints within its batch.
-    runs_per_batch: int = 25
 
 
 EXPERIMENTS = {
     e.name: e
     for e in (
-        Experiment("stiffness_sweep", "tendon_rl.experiments.stiffness_sweep", 50, PUBLISHED_STIFFNESS,
+        Experiment("stiffness_sweep", StiffnessSweepConfig, "tendon_rl.experiments.stiffness_sweep",
                    "paper Figs. 2 and 3"),
-        Experiment("adaptation", "tendon_rl.experiments.adaptation", 50, (7000.0, 1000.0),
-                   "paper Fig. 4", stiffness_meaning="[A, B]: the stiffness before and after the change, N/m",
-                   stiffness_count=2),
-        Experiment("locomotion_g2p", "tendon_rl.experiments.locomotion_g2p", 100, PUBLISHED_STIFFNESS,
-                   "paper Fig. 5"),
-        Experiment("locomotion_ppo", "tendon_rl.experiments.locomotion_ppo", 50, PUBLISHED_STIFFNESS,
-                   "paper Fig. 6", runs_per_batch=50),
+        Experiment("adaptation", AdaptationConfig, "tendon_rl.experiments.adaptation", "paper Fig. 4"),
+        Experiment("locomotion_g2p", LocomotionG2PConfig, "tendon_rl.experiments.locomotion_g2p", "paper Fig. 5"),
+        Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6"),
     )
 }
+
+for _e in EXPERIMENTS.values():
+    # At the root of the config (package _global_): runs=, stiffness=, g2p.* as before the group.
+    ConfigStore.instance().store(group="experiment", name=_e.name, node=_e.config, package="_global_")

@@ -1,7 +1,7 @@
 """``algo=g2p``: one G2P run (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P`).
 
-In the air (the default): babble -> train the map -> cyclical and point-to-point
-attempts. ``task=walk``: babble and train, then the locomotion search on the ``walk``
+In the air (``task=air``, the default): babble -> train the map -> cyclical and
+point-to-point attempts. ``task=walk``: babble and train, then the locomotion search on the ``walk``
 body; the best attempt is recorded to rerun.
 
 ``python -m tendon_rl.train algo=g2p stiffness=7000 seed=3`` is run 3 of
@@ -10,7 +10,6 @@ body; the best attempt is recorded to rerun.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -22,23 +21,16 @@ from omegaconf import DictConfig  # noqa: E402
 
 from tendon_rl import targets  # noqa: E402
 from tendon_rl.algos.common import logger  # noqa: E402
-from tendon_rl.algos.g2p.core import G2P, G2PConfig, check_config  # noqa: E402
-from tendon_rl.algos.g2p.locomotion import LocomotionConfig, Walker, attempt_kinematics, search  # noqa: E402
-from tendon_rl.algos.registry import register  # noqa: E402
-from tendon_rl.errors import ConfigError  # noqa: E402
+from tendon_rl.algos.g2p.core import G2P  # noqa: E402
+from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
+from tendon_rl.files import atomic_path  # noqa: E402
 from tendon_rl.targets import JOINT_NAMES, p2p_target  # noqa: E402
 
-IN_AIR_TASKS = ("babble", "cyclical", "p2p")
-TASKS = (*IN_AIR_TASKS, "walk")
 
-
-@dataclass
-class G2PAlgoConfig(G2PConfig):
-    """G2P: in the air (task babble, cyclical or p2p: both attempts follow babbling), or
-    walking (task=walk: the locomotion search with the babbled map)."""
-
-    locomotion: LocomotionConfig = field(default_factory=LocomotionConfig)
+def _save(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:  # whole or not at all, as every result
+        fig.savefig(tmp, dpi=120, format="png")
 
 
 def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
@@ -49,7 +41,7 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
     ax.set(xlabel="epoch", ylabel="MSE (activation²)", yscale="log", title="inverse map")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(run_dir / "training_mse.png", dpi=120)
+    _save(fig, run_dir / "training_mse.png")
     plt.close(fig)
     for task, rec in attempts.items():
         fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
@@ -62,7 +54,7 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
         axes[1].set_xlabel("time (s)")
         axes[0].set_title(f"{task} attempt")
         fig.tight_layout()
-        fig.savefig(run_dir / f"attempt_{task}.png", dpi=120)
+        _save(fig, run_dir / f"attempt_{task}.png")
         plt.close(fig)
 
 
@@ -89,16 +81,9 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    if cfg.task not in TASKS:
-        raise ConfigError(f"algo=g2p: task must be one of {', '.join(TASKS)} (babble, cyclical and p2p: "
-                          f"both attempts in the air; walk: the locomotion search); got {cfg.task!r}")
     from tendon_rl.recording import record_trajectory
 
     c = cfg.algo
-    try:
-        check_config(c)
-    except ConfigError as e:
-        raise ConfigError(f"algo.{e}") from None
     with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
         g2p = G2P(c, [cfg.seed], **cfg.model)
         g2p.babble([cfg.stiffness])
@@ -131,5 +116,3 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
     return metrics
 
-
-register("g2p", G2PAlgoConfig, run)

@@ -8,69 +8,18 @@ a batch of one, and gives the same numbers as inside any batch.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 from tensordict import TensorDict
 from tqdm import tqdm
 
 from tendon_rl import seeding, targets
-from tendon_rl.algos.babbling import P_JUMP, BabblingCollector, ReplayPolicy
+from tendon_rl.algos.babbling import BabblingCollector, ReplayPolicy
+from tendon_rl.algos.configs import G2PConfig
+from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs.tasks import PHYSICS_DT
-from tendon_rl.errors import ConfigError
-
 OPEN_LOOP_CHUNK = 500  # samples per simulation in one collected batch of an attempt (at most)
-
-
-@dataclass
-class G2PConfig:
-    """G2P (motor babbling -> inverse map -> refinement), the published protocol by default."""
-
-    babbling_samples: int = 18000  # 3 min at 100 Hz
-    babbling_discard: int = 200  # first 2 s of babbling left out
-    p_jump: float = P_JUMP  # probability per sample that a babbled muscle level jumps
-    hidden: int = 15  # hidden units of the inverse map (6 -> hidden -> 3)
-    lr: float = 0.01  # Adam learning rate
-    batch_size: int = 32  # minibatch size
-    epochs: int = 20  # epochs of the first training
-    val_fraction: float = 0.2  # random validation share of each split
-    refine_epochs: int = 5  # epochs of each refinement
-    refine_drop: float = 0.2  # share of an attempt's first samples left out of refinement
-    rmse_skip: float = 0.25  # share of an attempt's first samples the error ignores
-    attempt_samples: int = 3000  # 30 s tasks
-    p2p_levels: int = 10  # postures of a point-to-point target, each held attempt_samples / p2p_levels
-    adaptation_refinements: int = 5  # refinement rounds after a stiffness change (Experiment 2)
-
-
-def check_config(c) -> None:
-    """Raise ``ConfigError`` naming the first G2P option (``prefix.field``) that is not allowed."""
-
-    def at_least(name, low):
-        v = getattr(c, name)
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise ConfigError(f"{name} must be an integer >= {low}; got {v!r}")
-
-    def fraction(name, high_open=True):
-        v = getattr(c, name)
-        if not (0.0 <= v < 1.0 if high_open else 0.0 <= v <= 1.0):
-            raise ConfigError(f"{name} must be in [0, 1{')' if high_open else ']'}; got {v!r}")
-
-    for name in ("babbling_samples", "hidden", "batch_size", "epochs", "attempt_samples", "p2p_levels"):
-        at_least(name, 1)
-    for name in ("babbling_discard", "refine_epochs", "adaptation_refinements"):
-        at_least(name, 0)
-    if c.babbling_discard >= c.babbling_samples:
-        raise ConfigError(f"babbling_discard must be < babbling_samples ({c.babbling_samples}); got {c.babbling_discard}")
-    if c.attempt_samples % c.p2p_levels:
-        raise ConfigError(f"attempt_samples ({c.attempt_samples}) must be a multiple of p2p_levels ({c.p2p_levels})")
-    fraction("val_fraction")
-    fraction("refine_drop")
-    fraction("rmse_skip")
-    fraction("p_jump", high_open=False)
-    if not c.lr > 0:
-        raise ConfigError(f"lr must be > 0; got {c.lr!r}")
 
 
 def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
@@ -112,7 +61,7 @@ class G2P:
         # The control period of the air tasks: one physics step.
         self.dt = float(model_options.get("timestep", PHYSICS_DT))
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
-        inverse_map = make_inverse_map([seeding.torch_generator(r) for r in rngs], cfg.hidden)
+        inverse_map = make_inverse_map([torch_generator(r) for r in rngs], cfg.hidden)
         self.trainer = InverseMapTrainer(inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
                                          val_fraction=cfg.val_fraction)
         self.data: TensorDict | None = None  # cumulative (kinematics, activation) per run

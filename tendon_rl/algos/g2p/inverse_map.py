@@ -17,8 +17,7 @@ from tensordict import NestedKey, TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import LossModule
 
-from tendon_rl import seeding
-from tendon_rl.algos.ensemble import EnsembleMLP
+from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
 
 
 def make_inverse_map(generators: list[torch.Generator], hidden: int = 15) -> TensorDictModule:
@@ -74,7 +73,7 @@ class InverseMapTrainer:
         self.inverse_map = inverse_map
         self.loss = InverseMapLoss(inverse_map)
         self.optimizer = torch.optim.Adam(inverse_map.parameters(), lr=lr, betas=(0.9, 0.999), eps=1e-8)
-        self.generators = [seeding.torch_generator(r) for r in rngs]
+        self.generators = [torch_generator(r) for r in rngs]
         self.batch_size, self.val_fraction = batch_size, val_fraction
 
     def _permutations(self, n: int) -> torch.Tensor:

@@ -8,32 +8,18 @@ then exploits around the best. The map is not refined during locomotion.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.signal import filtfilt
 from tqdm import tqdm
 
 from tendon_rl import seeding, targets
+from tendon_rl.algos.configs import WalkSearchConfig
 
 N_FEATURES = 10
 FEATURE_RANGE = (0.4, 0.9)
 SEGMENT = 13  # samples per segment between key postures, both ends included
 SMOOTH = 13  # taps of the zero-phase moving average
 CYCLE = 129  # samples of one smoothed step cycle (1.29 s)
-
-
-@dataclass
-class LocomotionConfig:
-    """The G2P locomotion search, the published protocol by default."""
-
-    steps: int = 10  # step cycles per attempt (1290 samples)
-    threshold: float = 3.0  # m: an attempt this far ends exploration (and a run succeeds)
-    max_exploration: int = 100  # exploration attempts before a run fails
-    exploitation: int = 16  # exploitation attempts after the threshold is reached
-    sigma_top: float = 6.0  # exploitation sigma = max((sigma_top - best) / sigma_scale, sigma_min)
-    sigma_scale: float = 100.0
-    sigma_min: float = 0.01
 
 
 def key_postures(features: np.ndarray) -> np.ndarray:
@@ -77,7 +63,7 @@ def energy(activations: np.ndarray) -> np.ndarray:
 class Walker:
     """Attempts of a batch of babbled maps on the ``walk`` body, one simulation per run."""
 
-    def __init__(self, g2p, stiffness, cfg: LocomotionConfig):
+    def __init__(self, g2p, stiffness, cfg: WalkSearchConfig):
         from tendon_rl.envs import make_env
 
         self.g2p, self.cfg = g2p, cfg
@@ -95,7 +81,7 @@ class Walker:
         return reward, energy(command), diverged
 
 
-def search(g2p, stiffness, cfg: LocomotionConfig) -> dict[str, np.ndarray]:
+def search(g2p, stiffness, cfg: WalkSearchConfig) -> dict[str, np.ndarray]:
     """The exploration/exploitation search of every run of ``g2p`` at once.
 
     Each round, every run still searching makes one attempt: exploring (new features

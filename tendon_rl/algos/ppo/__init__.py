@@ -3,12 +3,13 @@
 - :mod:`.policy`: per-run noise, the per-run Gaussian and its scale, the collector's sampling step;
 - :mod:`.trainer`: the batched trainer :class:`PPO`;
 - :mod:`.checkpoint`: its checkpoints (resumed bit for bit);
-- :mod:`.config` and :mod:`.algo`: its options, ``algo=ppo``'s run and its registration.
+- :mod:`.algo`: ``algo=ppo``'s run; its options, :class:`PPOConfig`, are in
+  :mod:`tendon_rl.algos.configs` (torch-free) and it registers in :mod:`tendon_rl.algos`.
 """
 
 from tendon_rl.algos.ppo.algo import evaluate, run
 from tendon_rl.algos.ppo.checkpoint import CheckpointError
-from tendon_rl.algos.ppo.config import PPOConfig
+from tendon_rl.algos.configs import PPOConfig
 from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
 from tendon_rl.algos.ppo.trainer import OBSERVATION, PPO, per_run_clip_
 

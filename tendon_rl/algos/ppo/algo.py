@@ -14,10 +14,7 @@ import numpy as np
 import torch
 
 from tendon_rl.algos.common import logger
-from tendon_rl.algos.ppo.config import PPOConfig
 from tendon_rl.algos.ppo.trainer import PPO
-from tendon_rl.algos.registry import register
-from tendon_rl.errors import ConfigError
 from tendon_rl.files import atomic_path
 
 
@@ -30,18 +27,6 @@ def evaluate(ppo: PPO) -> dict[str, np.ndarray]:
     nxt = td["next"]
     return {"qpos": torch.cat([nxt["chassis_pos"], nxt["joint_pos"]], -1)[0].numpy(),
             "action": td["action"][0].clamp(0, 1).numpy(), "reward": nxt["reward"][0, :, 0].numpy()}
-
-
-def check_config(c) -> None:
-    """Raise :class:`ConfigError` naming the first ``algo.*`` value that is not allowed."""
-    for name in ("total_steps", "rollout", "epochs", "minibatch"):
-        if getattr(c, name) < 1:
-            raise ConfigError(f"algo.{name} must be an integer >= 1; got {getattr(c, name)!r}")
-    if c.rollout % c.minibatch:
-        raise ConfigError(f"algo.rollout ({c.rollout}) must be a multiple of algo.minibatch ({c.minibatch})")
-    for name in ("lr", "adam_eps", "max_grad_norm"):
-        if not getattr(c, name) > 0:
-            raise ConfigError(f"algo.{name} must be > 0; got {getattr(c, name)!r}")
 
 
 def learning_curve(path: Path, displacement_m: list[float], diverged: list[bool], title: str) -> None:
@@ -75,9 +60,6 @@ def run(cfg, run_dir: Path) -> dict:
     from tendon_rl.recording import record_trajectory
 
     began = time.perf_counter()
-    if cfg.task != "locomotion":
-        raise ConfigError(f"algo=ppo trains on task=locomotion (the gantry body); got task={cfg.task!r}")
-    check_config(cfg.algo)
     with logger(cfg, run_dir, name=f"ppo_k{cfg.stiffness:g}_s{cfg.seed}") as log:
         ppo = PPO(cfg.algo, [cfg.stiffness], [cfg.seed], **cfg.model)
 
@@ -119,6 +101,3 @@ def summary(record: dict) -> str:
     return (f"ppo, K = {record['stiffness']:g} N/m, seed {record['seed']}: {record['episodes']} episodes "
             f"in {seconds:.1f} s; last episode's displacement {metres(last)}{paper}, evaluation episode's "
             f"{metres(record['eval_displacement_m'])}; {record['diverged_episodes']} diverged episodes")
-
-
-register("ppo", PPOConfig, run, task="locomotion", summary=summary)

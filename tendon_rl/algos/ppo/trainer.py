@@ -31,9 +31,9 @@ from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.common import Episodes, single_threaded
-from tendon_rl.algos.ensemble import EnsembleMLP
+from tendon_rl.algos.configs import PPOConfig
+from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
 from tendon_rl.algos.ppo import checkpoint as checkpoint_
-from tendon_rl.algos.ppo.config import PPOConfig
 from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
@@ -59,7 +59,7 @@ class PPO:
         self.cfg, self.seeds = cfg, list(seeds)
         R = self.runs = len(self.seeds)
         rngs = seeding.generators(self.seeds, R, seeding.POLICY)
-        self.generators = {k: [seeding.torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
+        self.generators = {k: [torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
         self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
         # The Gaussian policy's actions are clipped to the muscles' range on their way
         # to the simulation, as in the published agent (its log-probabilities are not).

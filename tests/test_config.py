@@ -1,0 +1,91 @@
+"""Every registered config (train's with each algorithm, reproduce's with each experiment):
+each field documented, its defaults allowed, and each rule refusing what it says, with
+the one-line error naming the field, as the command checks the whole config before work."""
+
+import dataclasses
+
+import pytest
+from omegaconf import OmegaConf
+
+from tendon_rl import algos
+from tendon_rl.errors import ConfigError
+from tendon_rl.experiments import EXPERIMENTS
+from tendon_rl.fields import _config_type, _hints
+from tendon_rl.reproduce import resolve
+from tendon_rl.train import validate
+
+from helpers import config, reproduce_config
+
+CONFIGS = [("train", f"algo={name}") for name in algos.names()] + \
+          [("reproduce", f"experiment={name}") for name in EXPERIMENTS]
+
+
+def compose(command, *overrides):
+    return config(*overrides) if command == "train" else reproduce_config(*overrides)
+
+
+def check(command, cfg):
+    return validate(cfg) if command == "train" else resolve(cfg)
+
+
+def fields_of(cfg, prefix=""):
+    """(dotted name, field) of every leaf field of a composed config."""
+    kind = OmegaConf.get_type(cfg)
+    hints = _hints(kind)
+    for f in dataclasses.fields(kind):
+        sub = _config_type(cfg[f.name], hints.get(f.name))
+        if sub is not None:
+            yield from fields_of(cfg[f.name], f"{prefix}{f.name}.")
+        else:
+            yield f"{prefix}{f.name}", f
+
+
+def leaves(command, choice):
+    cfg = compose(command, choice)
+    root = [(n, f) for n, f in fields_of(cfg.algo, "algo.")] if command == "train" else []
+    if command == "train":
+        from tendon_rl.config import TrainConfig
+        hints = _hints(TrainConfig)
+        for f in dataclasses.fields(TrainConfig):
+            if f.name != "algo":
+                sub = _config_type(cfg[f.name], hints.get(f.name))
+                root += list(fields_of(cfg[f.name], f"{f.name}.")) if sub else [(f.name, f)]
+        return cfg, root
+    return cfg, list(fields_of(cfg))
+
+
+@pytest.mark.parametrize("command, choice", CONFIGS)
+def test_every_field_is_documented_and_every_rule_refuses_with_the_field_named(command, choice):
+    cfg, fields = leaves(command, choice)
+    check(command, cfg)  # the defaults are allowed
+    assert len(fields) >= 5
+    ruled = 0
+    for name, f in fields:
+        assert f.metadata.get("doc", "").strip() or name == "algo", f"{choice}: {name} has no documentation"
+        rule = f.metadata.get("rule")
+        if rule is None:
+            continue
+        ruled += 1
+        bad = compose(command, choice, f"{name}={rule.refused}")
+        with pytest.raises(ConfigError) as e:
+            check(command, bad)
+        assert str(e.value).startswith(f"{name} must be {rule.allowed}; got "), (name, str(e.value))
+    assert ruled >= 3
+
+
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_an_experiment_shows_and_takes_only_its_own_options(name):
+    cfg = reproduce_config(f"experiment={name}")
+    own = {f.name for f in dataclasses.fields(EXPERIMENTS[name].config)}
+    assert set(cfg) == own and cfg.experiment == name
+    others = {"g2p": "g2p.epochs=3", "ppo": "ppo.rollout=128", "locomotion": "locomotion.steps=3",
+              "checkpoint_s": "checkpoint_s=5"}
+    for key, override in others.items():
+        if key in own:
+            reproduce_config(f"experiment={name}", override)
+        else:
+            with pytest.raises(Exception, match=f"Could not override '{key}"):
+                reproduce_config(f"experiment={name}", override)
+    if "g2p" in own and name != "adaptation":  # the refinement rounds are adaptation's alone
+        with pytest.raises(Exception, match="Could not override 'g2p.adaptation_refinements'"):
+            reproduce_config(f"experiment={name}", "g2p.adaptation_refinements=2")
