@@ -45,6 +45,7 @@ import yaml
 
 from tendon_rl import report as rp
 from tendon_rl.config import NOT_IDENTITY
+from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.files import write_atomic
 
 #: The columns of results.csv, as ``tendon_rl.reproduce`` writes them.
@@ -57,7 +58,7 @@ NOT_CONDITION = ("stiffness", "seed", "task", *NOT_IDENTITY)
 MAX_PANELS = 16
 
 
-class GatherError(Exception):
+class GatherError(ConfigError):
     """Nothing to gather: the message names the directory."""
 
 
@@ -407,15 +408,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("dir", type=Path, help="a sweep's out directory (searched recursively for metrics.json)")
     ap.add_argument("--out", type=Path, default=None, help="where to write (default: DIR)")
     args = ap.parse_args(argv)
-    try:
+    with one_line_errors("tendon_rl.gather", "files are written whole, so none is half-written",
+                         args.out or args.dir):
         g = gather(args.dir, args.out)
-    except GatherError as e:
-        print(f"tendon_rl.gather: error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except OSError as e:
-        print(f"tendon_rl.gather: error: could not write {e.filename or args.out or args.dir}: {e.strerror or e}",
-              file=sys.stderr)
-        raise SystemExit(1) from None
     print(f"tendon_rl.gather: {len(g.runs)} complete runs"
           + (f" ({len(g.incomplete)} incomplete run directories, listed in the report)" if g.incomplete else "")
           + f" -> {g.paths[0]}, {g.paths[-1]}")

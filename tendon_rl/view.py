@@ -20,12 +20,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-EXIT_USAGE = 2
+from tendon_rl.errors import ConfigError, one_line_errors
+
 # What the viewer (winit) needs one of, on Linux.
 DISPLAY_VARIABLES = ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
 
 
-class ViewError(Exception):
+class ViewError(ConfigError):
     """A problem with the path given; its message is one line naming the path."""
 
 
@@ -82,11 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--print", dest="print_only", action="store_true",
                         help="list the recordings and their entities instead of opening the viewer")
     args = parser.parse_args(argv)
-    try:
+    with one_line_errors("tendon_rl.view", "nothing was changed", args.run_dir):
         files = find_recordings(args.run_dir)
-    except ViewError as e:
-        print(f"tendon_rl.view: error: {e}", file=sys.stderr)
-        return EXIT_USAGE
     if args.print_only:
         status = 0
         for f in files:
