@@ -109,7 +109,7 @@ def find_runs(root: Path) -> tuple[list[Run], list[tuple[Path, str]], list[tuple
     for d in sorted(dirs):
         path = d / "metrics.json"
         if not path.exists():
-            incomplete.append((d, "no metrics.json (not run yet, running, failed or interrupted: see its train.log)"))
+            incomplete.append((d, "no metrics.json (not run yet, running, failed or interrupted)"))
             continue
         try:
             record = json.loads(path.read_text())
