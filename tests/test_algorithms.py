@@ -112,7 +112,7 @@ def test_external_package_registers_an_algorithm(installed_plugin, tmp_path):
     assert {"mine", "sac", "random", "g2p"} <= set(available), listed.stderr
 
 
-@pytest.mark.parametrize("args, curve", [(("algo=random", "steps=200"), "train/mean_reward"),
+@pytest.mark.parametrize("args, curve", [(("algo=random", "algo.steps=200"), "train/mean_reward"),
                                          (TINY_SAC, "train/loss_qvalue")], ids=["random", "sac"])
 def test_every_algorithm_logs_to_wandb_when_asked(tmp_path, monkeypatch, args, curve):
     """One logger for all: random and SAC write an offline wandb run holding their curve

@@ -6,9 +6,9 @@ import json
 import pytest
 from helpers import cli, config
 
-from tendon_rl.config import config_hash, validate
+from tendon_rl.config import validate
 from tendon_rl.errors import ConfigError
-from tendon_rl.train import run
+from tendon_rl.train import config_hash, run
 
 
 @pytest.mark.parametrize("override, message", [
@@ -36,7 +36,7 @@ def test_spring_options_are_in_the_identity_only_when_set():
 
 
 def test_a_run_uses_the_spring_options(tmp_path):
-    cfg = config("task=babble", "algo=random", "stiffness=5000", "steps=100", "model.spring=tension_only",
+    cfg = config("task=babble", "algo=random", "stiffness=5000", "algo.steps=100", "model.spring=tension_only",
                  "model.stiffness_poly=[2e4,1e6]")
     run(cfg, tmp_path)
     assert "spring: tension_only" in (tmp_path / "config.yaml").read_text()
@@ -44,7 +44,7 @@ def test_a_run_uses_the_spring_options(tmp_path):
 
 
 def test_cli_takes_the_spring_options_and_refuses_bad_ones(tmp_path):
-    p = cli(tmp_path / "a", "algo=random", "task=babble", "steps=50", "model.series_stiffness=1e5",
+    p = cli(tmp_path / "a", "algo=random", "task=babble", "algo.steps=50", "model.series_stiffness=1e5",
             "model.integrator=discrete")
     assert p.returncode == 0, p.stderr
     assert "series_stiffness: 100000.0" in (tmp_path / "a" / "config.yaml").read_text()
