@@ -14,7 +14,31 @@ import numpy as np
 import torch
 from torch import nn
 
-ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": torch.sigmoid, None: lambda x: x}
+
+
+class _Sigmoid(torch.autograd.Function):
+    """1 / (1 + exp(-x)), rounded the same wherever x sits in its tensor.
+
+    ``torch.sigmoid`` computes a tensor's elements in SIMD blocks and the few left over
+    (at its end, and at each thread's share's end) with scalar code that rounds
+    differently, so a member's outputs would depend on how many members (runs) share
+    the tensor. ``exp`` treats the left-over elements with the same SIMD code, and
+    ``+``, ``/`` and sigmoid's gradient (``grad * (1 - y) * y``) are exactly rounded.
+    """
+
+    @staticmethod
+    def forward(ctx, x):
+        y = 1 / (1 + torch.exp(-x))  # exp overflowing to inf gives exactly 0
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx, grad):
+        (y,) = ctx.saved_tensors
+        return torch.ops.aten.sigmoid_backward(grad, y)
+
+
+ACTIVATIONS = {"relu": torch.relu, "tanh": torch.tanh, "sigmoid": _Sigmoid.apply, None: lambda x: x}
 
 
 def torch_generator(rng: np.random.Generator) -> torch.Generator:
