@@ -1,0 +1,176 @@
+"""Plant small, plausible bugs one at a time and see whether the suite catches them.
+
+    python tools/mutants.py                      # every mutant, against this checkout
+    python tools/mutants.py --ref 6bd9b25        # against the tree of a commit (e.g. an older suite)
+    python tools/mutants.py --only gae_lambda_is_gamma,value_clip_off
+
+Each mutant is a textual edit of one source line (it must match exactly once, so a
+drifted mutant is reported, not silently skipped). The tree is copied to a scratch
+directory first and the mutants are applied there, one at a time, so an interrupted
+run never leaves the checkout mutated. For each mutant the tests it names that exist
+in that tree are run (``pytest -x``); the mutant is CAUGHT when they fail, SURVIVED when
+they pass. Last line: ``caught: X/N``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    file: str
+    old: str
+    new: str
+    tests: tuple[str, ...]  # test files (or file::test), relative to the repository root
+
+
+PPO_TESTS = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
+G2P_TESTS = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
+SEED_TESTS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_seeding.py")
+CLAIM_TESTS = ("tests/test_report.py", "tests/test_claims.py")
+
+MUTANTS = [
+    # The twelve of issue 9.
+    Mutant("gae_lambda_is_gamma", "tendon_rl/algos/ppo.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO_TESTS),
+    Mutant("value_clip_off", "tendon_rl/algos/ppo.py", "clip_value=True,", "clip_value=False,", PPO_TESTS),
+    Mutant("map_ignores_an_input", "tendon_rl/algos/ensemble.py", "x = x.reshape(shape[0], -1, shape[-1])\n",
+           "x = x.reshape(shape[0], -1, shape[-1]) * (torch.arange(shape[-1]) != 5 if shape[-1] == 6 else 1)\n",
+           G2P_TESTS),
+    Mutant("refinement_pairs_the_wrong_activation", "tendon_rl/algos/g2p/core.py",
+           'activation=attempt["command"][:, start:].clone()', 'activation=attempt["command"][:, start - 1:-1].clone()',
+           G2P_TESTS),
+    Mutant("adaptation_starts_from_the_wrong_map", "tendon_rl/experiments/adaptation.py",
+           'babbled.select([j + (R if cond[0] == "B" else 0)', 'babbled.select([j + (R if cond[2] == "B" else 0)',
+           ("tests/test_reproduce.py", "tests/test_g2p_behaviour.py")),
+    Mutant("batch_shares_one_generator", "tendon_rl/envs/batched.py",
+           "self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)",
+           "self._rngs = seeding.generators(seed, 1, seeding.ENV) * self.num_envs", SEED_TESTS),
+    Mutant("every_stream_the_same", "tendon_rl/seeding.py", "np.random.default_rng([s, stream])",
+           "np.random.default_rng([s, 0])", SEED_TESTS),
+    Mutant("monte_carlo_runs_identical", "tendon_rl/experiments/common.py", "return seed * 1_000_000 + run",
+           "return seed * 1_000_000", ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")),
+    Mutant("hip_and_knee_swapped", "tendon_rl/experiments/common.py", "dict(zip(JOINT_NAMES, rmse))",
+           "dict(zip(JOINT_NAMES, rmse[::-1]))",
+           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_experiment_rows.py")),
+    Mutant("warnings_never_flag_divergence", "tendon_rl/envs/tasks.py",
+           "return np.asarray(warnings_rose, bool) | folded | ~finite", "return folded | ~finite",
+           ("tests/test_batched.py", "tests/test_interfaces.py", "tests/test_fault_paths.py")),
+    Mutant("batch_without_digest_is_complete", "tendon_rl/reproduce.py",
+           "if not path.exists() or not digest.exists():\n        return None\n",
+           "if not path.exists():\n        return None\n    if not digest.exists():\n        return read_results(path)\n",
+           ("tests/test_resume.py", "tests/test_fault_paths.py")),
+    Mutant("claim2_ci_rule_dropped", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+           "good = c.mean_diff < 0", CLAIM_TESTS),
+    # More of our own.
+    Mutant("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
+           '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_batch_independence.py")),
+    Mutant("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo.py", "entropy_coeff=cfg.entropy,",
+           "entropy_coeff=-cfg.entropy,", PPO_TESTS),
+    Mutant("value_coefficient_ignored", "tendon_rl/algos/ppo.py", "critic_coeff=cfg.value_coef * 0.5,",
+           "critic_coeff=cfg.value_coef,", PPO_TESTS),
+    Mutant("advantages_not_centred", "tendon_rl/algos/ppo.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
+           'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO_TESTS),
+    Mutant("gae_discount_is_lambda", "tendon_rl/algos/ppo.py", "GAE(gamma=cfg.gamma,", "GAE(gamma=cfg.lmbda,",
+           PPO_TESTS),
+    Mutant("gradient_norm_clipped_over_all_runs", "tendon_rl/algos/ppo.py",
+           "factor = (max_norm / (norms + 1e-6)).clamp(max=1.0)",
+           "factor = (max_norm / (norms.norm() + 1e-6)).clamp(max=1.0)", PPO_TESTS),
+    Mutant("ppo_update_never_steps", "tendon_rl/algos/ppo.py", "                self.optimizer.step()\n",
+           "                pass\n", PPO_TESTS),
+    Mutant("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:",
+           "for opt in optimisers[2:]:", ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py")),
+    Mutant("map_members_share_a_shuffle", "tendon_rl/algos/g2p/inverse_map.py",
+           "torch.randperm(n, generator=g) for g in self.generators",
+           "torch.randperm(n, generator=self.generators[0]) for g in self.generators", G2P_TESTS),
+    Mutant("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
+           "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P_TESTS),
+    Mutant("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
+           "start = int(round(self.cfg.refine_drop * kin.shape[1]))", "start = 0", G2P_TESTS),
+    Mutant("runs_not_paired_across_k", "tendon_rl/experiments/stiffness_sweep.py",
+           "seeds = [run_seed(cfg.seed, i) for _, i in members]",
+           "seeds = [run_seed(cfg.seed, i + int(k)) for k, i in members]",
+           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")),
+    Mutant("claim2_ci_touching_0_counts_as_below", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+           "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIM_TESTS),
+    Mutant("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report.py", "ci0 = c.ci_lo <= 0 <= c.ci_hi",
+           "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIM_TESTS),
+    Mutant("claim5_ci_touching_0_counts_as_above", "tendon_rl/report.py",
+           "good = (d.mean_diff > 0 and d.ci_lo > 0) if want_higher", "good = (d.mean_diff > 0 and d.ci_lo >= 0) if want_higher",
+           CLAIM_TESTS),
+    Mutant("claim4_rate_at_the_minimum_fails", "tendon_rl/report.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
+           "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIM_TESTS),
+]
+
+
+def copy_tree(ref: str | None, dest: Path) -> None:
+    """The checkout's files (tracked and untracked, not ignored), or commit ``ref``'s tree, into ``dest``."""
+    if ref:
+        archive = subprocess.run(["git", "archive", ref], cwd=ROOT, check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+        return
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True,
+                           capture_output=True).stdout.decode().split("\0")
+    for f in filter(None, files):
+        if (ROOT / f).is_file():
+            (dest / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, dest / f)
+
+
+def run_mutant(tree: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
+    path = tree / m.file
+    if not path.exists():
+        return "NOT APPLICABLE (no such file)", 0.0, ""
+    source = path.read_text()
+    if source.count(m.old) != 1:
+        return f"NOT APPLICABLE (text found {source.count(m.old)} times)", 0.0, ""
+    tests = [t for t in m.tests if (tree / t.split("::")[0]).exists()]
+    if not tests:
+        return "NOT APPLICABLE (no test file)", 0.0, ""
+    path.write_text(source.replace(m.old, m.new))
+    env = dict(os.environ, PYTHONPATH=str(tree), MUJOCO_GL="disable", WANDB_MODE="disabled", PYTHONDONTWRITEBYTECODE="1")
+    start = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                           cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
+        rc, tail = p.returncode, p.stdout.strip().splitlines()[-1:] or [""]
+    except subprocess.TimeoutExpired:
+        rc, tail = -1, ["timeout"]
+    finally:
+        path.write_text(source)
+    elapsed = time.perf_counter() - start
+    status = {0: "SURVIVED", 1: "CAUGHT"}.get(rc, f"ERROR (pytest exit {rc})")
+    return status, elapsed, tail[0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ref", help="a commit whose tree (code and tests) to mutate; default: this checkout")
+    ap.add_argument("--only", help="comma-separated mutant names")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's test run")
+    args = ap.parse_args()
+    chosen = MUTANTS if not args.only else [m for m in MUTANTS if m.name in args.only.split(",")]
+    caught = 0
+    with tempfile.TemporaryDirectory(prefix="tendon_rl-mutants-") as scratch:
+        tree = Path(scratch)
+        copy_tree(args.ref, tree)
+        for m in chosen:
+            status, elapsed, tail = run_mutant(tree, m, args.timeout)
+            caught += status == "CAUGHT"
+            print(f"{m.name:45s} {status:10s} {elapsed:6.1f} s  {tail}", flush=True)
+    print(f"caught: {caught}/{len(chosen)}")
+
+
+if __name__ == "__main__":
+    main()
