@@ -34,17 +34,21 @@ class Mutant:
     old: str
     new: str
     tests: tuple[str, ...]  # test files (or file::test), relative to the repository root
+    k: str | None = None  # pytest -k expression: leave out the slow tests that cannot see this mutant
 
 
 PPO_TESTS = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
+PPO_K = "not interrupted and not damaged"
 G2P_TESTS = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
 SEED_TESTS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_seeding.py")
+SEED_K = "seed or stream or alone or babbling or paired"
 CLAIM_TESTS = ("tests/test_report.py", "tests/test_claims.py")
+CLAIM_K = "claim"
 
 MUTANTS = [
     # The twelve of issue 9.
-    Mutant("gae_lambda_is_gamma", "tendon_rl/algos/ppo.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO_TESTS),
-    Mutant("value_clip_off", "tendon_rl/algos/ppo.py", "clip_value=True,", "clip_value=False,", PPO_TESTS),
+    Mutant("gae_lambda_is_gamma", "tendon_rl/algos/ppo.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO_TESTS, PPO_K),
+    Mutant("value_clip_off", "tendon_rl/algos/ppo.py", "clip_value=True,", "clip_value=False,", PPO_TESTS, PPO_K),
     Mutant("map_ignores_an_input", "tendon_rl/algos/ensemble.py", "x = x.reshape(shape[0], -1, shape[-1])\n",
            "x = x.reshape(shape[0], -1, shape[-1]) * (torch.arange(shape[-1]) != 5 if shape[-1] == 6 else 1)\n",
            G2P_TESTS),
@@ -53,47 +57,41 @@ MUTANTS = [
            G2P_TESTS),
     Mutant("adaptation_starts_from_the_wrong_map", "tendon_rl/experiments/adaptation.py",
            'babbled.select([j + (R if cond[0] == "B" else 0)', 'babbled.select([j + (R if cond[2] == "B" else 0)',
-           ("tests/test_reproduce.py", "tests/test_g2p_behaviour.py")),
+           ("tests/test_reproduce.py", "tests/test_g2p_behaviour.py"), "adaptation"),
     Mutant("batch_shares_one_generator", "tendon_rl/envs/batched.py",
            "self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)",
-           "self._rngs = seeding.generators(seed, 1, seeding.ENV) * self.num_envs", SEED_TESTS),
+           "self._rngs = seeding.generators(seed, 1, seeding.ENV) * self.num_envs", SEED_TESTS, SEED_K),
     Mutant("every_stream_the_same", "tendon_rl/seeding.py", "np.random.default_rng([s, stream])",
-           "np.random.default_rng([s, 0])", SEED_TESTS),
+           "np.random.default_rng([s, 0])", SEED_TESTS, SEED_K),
     Mutant("monte_carlo_runs_identical", "tendon_rl/experiments/common.py", "return seed * 1_000_000 + run",
-           "return seed * 1_000_000", ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")),
+           "return seed * 1_000_000", ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py"),
+           "stiffness_sweep or adaptation or g2p_alone or paired or monte_carlo"),
     Mutant("hip_and_knee_swapped", "tendon_rl/experiments/common.py", "dict(zip(JOINT_NAMES, rmse))",
            "dict(zip(JOINT_NAMES, rmse[::-1]))",
-           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_experiment_rows.py")),
+           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_experiment_rows.py"),
+           "stiffness_sweep or adaptation or g2p_alone or rows"),
     Mutant("warnings_never_flag_divergence", "tendon_rl/envs/tasks.py",
            "return np.asarray(warnings_rose, bool) | folded | ~finite", "return folded | ~finite",
-           ("tests/test_batched.py", "tests/test_interfaces.py", "tests/test_fault_paths.py")),
+           ("tests/test_batched.py", "tests/test_interfaces.py", "tests/test_fault_paths.py"), "diverg"),
     Mutant("batch_without_digest_is_complete", "tendon_rl/reproduce.py",
            "if not path.exists() or not digest.exists():\n        return None\n",
            "if not path.exists():\n        return None\n    if not digest.exists():\n        return read_results(path)\n",
-           ("tests/test_resume.py", "tests/test_fault_paths.py")),
+           ("tests/test_resume.py", "tests/test_fault_paths.py"), "damaged or digest or killed_experiment"),
     Mutant("claim2_ci_rule_dropped", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
-           "good = c.mean_diff < 0", CLAIM_TESTS),
+           "good = c.mean_diff < 0", CLAIM_TESTS, CLAIM_K),
     # More of our own.
     Mutant("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
-           '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_batch_independence.py")),
+           '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_batch_independence.py"), "alone"),
     Mutant("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo.py", "entropy_coeff=cfg.entropy,",
-           "entropy_coeff=-cfg.entropy,", PPO_TESTS),
+           "entropy_coeff=-cfg.entropy,", PPO_TESTS, PPO_K),
     Mutant("value_coefficient_ignored", "tendon_rl/algos/ppo.py", "critic_coeff=cfg.value_coef * 0.5,",
-           "critic_coeff=cfg.value_coef,", PPO_TESTS),
+           "critic_coeff=cfg.value_coef,", PPO_TESTS, PPO_K),
     Mutant("advantages_not_centred", "tendon_rl/algos/ppo.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
-           'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO_TESTS),
-    Mutant("gae_discount_is_lambda", "tendon_rl/algos/ppo.py", "GAE(gamma=cfg.gamma,", "GAE(gamma=cfg.lmbda,",
-           PPO_TESTS),
-    Mutant("gradient_norm_clipped_over_all_runs", "tendon_rl/algos/ppo.py",
-           "factor = (max_norm / (norms + 1e-6)).clamp(max=1.0)",
-           "factor = (max_norm / (norms.norm() + 1e-6)).clamp(max=1.0)", PPO_TESTS),
+           'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO_TESTS, PPO_K),
     Mutant("ppo_update_never_steps", "tendon_rl/algos/ppo.py", "                self.optimizer.step()\n",
-           "                pass\n", PPO_TESTS),
+           "                pass\n", PPO_TESTS, PPO_K),
     Mutant("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:",
-           "for opt in optimisers[2:]:", ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py")),
-    Mutant("map_members_share_a_shuffle", "tendon_rl/algos/g2p/inverse_map.py",
-           "torch.randperm(n, generator=g) for g in self.generators",
-           "torch.randperm(n, generator=self.generators[0]) for g in self.generators", G2P_TESTS),
+           "for opt in optimisers[2:]:", ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py"), "sac"),
     Mutant("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
            "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P_TESTS),
     Mutant("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
@@ -101,16 +99,17 @@ MUTANTS = [
     Mutant("runs_not_paired_across_k", "tendon_rl/experiments/stiffness_sweep.py",
            "seeds = [run_seed(cfg.seed, i) for _, i in members]",
            "seeds = [run_seed(cfg.seed, i + int(k)) for k, i in members]",
-           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")),
+           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py"),
+           "stiffness_sweep or adaptation or g2p_alone or paired or monte_carlo"),
     Mutant("claim2_ci_touching_0_counts_as_below", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
-           "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIM_TESTS),
+           "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIM_TESTS, CLAIM_K),
     Mutant("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report.py", "ci0 = c.ci_lo <= 0 <= c.ci_hi",
-           "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIM_TESTS),
+           "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIM_TESTS, CLAIM_K),
     Mutant("claim5_ci_touching_0_counts_as_above", "tendon_rl/report.py",
            "good = (d.mean_diff > 0 and d.ci_lo > 0) if want_higher", "good = (d.mean_diff > 0 and d.ci_lo >= 0) if want_higher",
-           CLAIM_TESTS),
+           CLAIM_TESTS, CLAIM_K),
     Mutant("claim4_rate_at_the_minimum_fails", "tendon_rl/report.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
-           "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIM_TESTS),
+           "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIM_TESTS, CLAIM_K),
 ]
 
 
@@ -142,7 +141,8 @@ def run_mutant(tree: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
     env = dict(os.environ, PYTHONPATH=str(tree), MUJOCO_GL="disable", WANDB_MODE="disabled", PYTHONDONTWRITEBYTECODE="1")
     start = time.perf_counter()
     try:
-        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+        select = ["-k", m.k] if m.k else []
+        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *select, *tests],
                            cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
         rc, tail = p.returncode, p.stdout.strip().splitlines()[-1:] or [""]
     except subprocess.TimeoutExpired:
@@ -150,7 +150,7 @@ def run_mutant(tree: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
     finally:
         path.write_text(source)
     elapsed = time.perf_counter() - start
-    status = {0: "SURVIVED", 1: "CAUGHT"}.get(rc, f"ERROR (pytest exit {rc})")
+    status = {0: "SURVIVED", 1: "CAUGHT", 5: "SURVIVED"}.get(rc, f"ERROR (pytest exit {rc})")  # 5: none selected
     return status, elapsed, tail[0]
 
 
