@@ -15,12 +15,14 @@ they pass. Last line: ``caught: X/N``.
 from __future__ import annotations
 
 import argparse
+import queue
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,82 +39,86 @@ class Mutant:
     k: str | None = None  # pytest -k expression: leave out the slow tests that cannot see this mutant
 
 
-PPO_TESTS = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
-PPO_K = "not interrupted and not damaged"
-G2P_TESTS = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
-SEED_TESTS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_seeding.py")
-SEED_K = "seed or stream or alone or babbling or paired"
-CLAIM_TESTS = ("tests/test_report.py", "tests/test_claims.py")
-CLAIM_K = "claim"
+PPO = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
+PPO_K = "published or anneal or gae or surrogate or value or entropy or bandit or improves"
+G2P = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
+SEEDS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_interfaces.py", "tests/test_seeding.py")
+SEEDS_K = "seed or stream or babbling_collector"
+RUNS = ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")
+RUNS_K = "stiffness_sweep or g2p_alone or paired or monte_carlo"
+CLAIMS = ("tests/test_report.py", "tests/test_claims.py")
+
+
+def _m(name, file, old, new, tests, k=None):
+    return Mutant(name, file, old, new, tests, k)
+
 
 MUTANTS = [
     # The twelve of issue 9.
-    Mutant("gae_lambda_is_gamma", "tendon_rl/algos/ppo.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO_TESTS, PPO_K),
-    Mutant("value_clip_off", "tendon_rl/algos/ppo.py", "clip_value=True,", "clip_value=False,", PPO_TESTS, PPO_K),
-    Mutant("map_ignores_an_input", "tendon_rl/algos/ensemble.py", "x = x.reshape(shape[0], -1, shape[-1])\n",
-           "x = x.reshape(shape[0], -1, shape[-1]) * (torch.arange(shape[-1]) != 5 if shape[-1] == 6 else 1)\n",
-           G2P_TESTS),
-    Mutant("refinement_pairs_the_wrong_activation", "tendon_rl/algos/g2p/core.py",
-           'activation=attempt["command"][:, start:].clone()', 'activation=attempt["command"][:, start - 1:-1].clone()',
-           G2P_TESTS),
-    Mutant("refinement_pairs_the_wrong_kinematics", "tendon_rl/algos/g2p/core.py",
-           "kinematics=torch.as_tensor(kin[:, start:], dtype=torch.float32)",
-           "kinematics=torch.as_tensor(kin[:, start - 1:-1], dtype=torch.float32)", G2P_TESTS),
-    Mutant("adaptation_starts_from_the_wrong_map", "tendon_rl/experiments/adaptation.py",
-           'babbled.select([j + (R if cond[0] == "B" else 0)', 'babbled.select([j + (R if cond[2] == "B" else 0)',
-           ("tests/test_reproduce.py", "tests/test_g2p_behaviour.py"), "adaptation"),
-    Mutant("batch_shares_one_generator", "tendon_rl/envs/batched.py",
-           "self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)",
-           "self._rngs = seeding.generators(seed, 1, seeding.ENV) * self.num_envs", SEED_TESTS, SEED_K),
-    Mutant("every_stream_the_same", "tendon_rl/seeding.py", "np.random.default_rng([s, stream])",
-           "np.random.default_rng([s, 0])", SEED_TESTS, SEED_K),
-    Mutant("monte_carlo_runs_identical", "tendon_rl/experiments/common.py", "return seed * 1_000_000 + run",
-           "return seed * 1_000_000", ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py"),
-           "stiffness_sweep or adaptation or g2p_alone or paired or monte_carlo"),
-    Mutant("hip_and_knee_swapped", "tendon_rl/experiments/common.py", "dict(zip(JOINT_NAMES, rmse))",
-           "dict(zip(JOINT_NAMES, rmse[::-1]))",
-           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_experiment_rows.py"),
-           "stiffness_sweep or adaptation or g2p_alone or rows"),
-    Mutant("warnings_never_flag_divergence", "tendon_rl/envs/tasks.py",
-           "return np.asarray(warnings_rose, bool) | folded | ~finite", "return folded | ~finite",
-           ("tests/test_batched.py", "tests/test_interfaces.py", "tests/test_fault_paths.py"), "diverg"),
-    Mutant("batch_without_digest_is_complete", "tendon_rl/reproduce.py",
-           "if not path.exists() or not digest.exists():\n        return None\n",
-           "if not path.exists():\n        return None\n    if not digest.exists():\n        return read_results(path)\n",
-           ("tests/test_resume.py", "tests/test_fault_paths.py"), "damaged or digest or killed_experiment"),
-    Mutant("claim2_ci_rule_dropped", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
-           "good = c.mean_diff < 0", CLAIM_TESTS, CLAIM_K),
+    _m("gae_lambda_is_gamma", "tendon_rl/algos/ppo.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO, PPO_K),
+    _m("value_clip_off", "tendon_rl/algos/ppo.py", "clip_value=True,", "clip_value=False,", PPO, PPO_K),
+    _m("map_ignores_an_input", "tendon_rl/algos/ensemble.py", "x = x.reshape(shape[0], -1, shape[-1])\n",
+       "x = x.reshape(shape[0], -1, shape[-1]) * (torch.arange(shape[-1]) != 5 if shape[-1] == 6 else 1)\n",
+       G2P, "inverse_map or input or held_out or refinement"),
+    _m("refinement_pairs_the_wrong_activation", "tendon_rl/algos/g2p/core.py",
+       'activation=attempt["command"][:, start:].clone()', 'activation=attempt["command"][:, start - 1:-1].clone()',
+       G2P, "refinement"),
+    _m("adaptation_starts_from_the_wrong_map", "tendon_rl/experiments/adaptation.py",
+       'babbled.select([j + (R if cond[0] == "B" else 0)', 'babbled.select([j + (R if cond[2] == "B" else 0)',
+       ("tests/test_reproduce.py", "tests/test_g2p_behaviour.py"), "adaptation"),
+    _m("batch_shares_one_generator", "tendon_rl/envs/batched.py",
+       "self._rngs = seeding.generators(seed, self.num_envs, seeding.ENV)",
+       "self._rngs = seeding.generators(seed, 1, seeding.ENV) * self.num_envs", SEEDS, SEEDS_K),
+    _m("every_stream_the_same", "tendon_rl/seeding.py", "np.random.default_rng([s, stream])",
+       "np.random.default_rng([s, 0])", SEEDS, SEEDS_K),
+    _m("monte_carlo_runs_identical", "tendon_rl/experiments/common.py", "return seed * 1_000_000 + run",
+       "return seed * 1_000_000", RUNS, RUNS_K),
+    _m("hip_and_knee_swapped", "tendon_rl/experiments/common.py", "dict(zip(JOINT_NAMES, rmse))",
+       "dict(zip(JOINT_NAMES, rmse[::-1]))", ("tests/test_reproduce.py", "tests/test_determinism.py",
+                                              "tests/test_experiment_rows.py"), "stiffness_sweep or g2p_alone or rows"),
+    _m("warnings_never_flag_divergence", "tendon_rl/envs/tasks.py",
+       "return np.asarray(warnings_rose, bool) | folded | ~finite", "return folded | ~finite",
+       ("tests/test_batched.py", "tests/test_interfaces.py", "tests/test_faults.py", "tests/test_fault_paths.py"),
+       "diverg"),
+    _m("batch_without_digest_is_complete", "tendon_rl/reproduce.py",
+       "if not path.exists() or not digest.exists():\n        return None\n",
+       "if not path.exists():\n        return None\n    if not digest.exists():\n        return read_results(path)\n",
+       ("tests/test_resume.py", "tests/test_fault_paths.py"), "damaged or digest or killed_experiment_resumes"),
+    _m("claim2_ci_rule_dropped", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+       "good = c.mean_diff < 0", CLAIMS, "claim"),
     # More of our own.
-    Mutant("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
-           '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_batch_independence.py"), "alone"),
-    Mutant("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo.py", "entropy_coeff=cfg.entropy,",
-           "entropy_coeff=-cfg.entropy,", PPO_TESTS, PPO_K),
-    Mutant("value_coefficient_ignored", "tendon_rl/algos/ppo.py", "critic_coeff=cfg.value_coef * 0.5,",
-           "critic_coeff=cfg.value_coef,", PPO_TESTS, PPO_K),
-    Mutant("advantages_not_centred", "tendon_rl/algos/ppo.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
-           'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO_TESTS, PPO_K),
-    Mutant("ppo_update_never_steps", "tendon_rl/algos/ppo.py", "                self.optimizer.step()\n",
-           "                pass\n", PPO_TESTS, PPO_K),
-    Mutant("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:",
-           "for opt in optimisers[2:]:", ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py"), "sac"),
-    Mutant("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
-           "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P_TESTS),
-    Mutant("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
-           "start = int(round(self.cfg.refine_drop * kin.shape[1]))", "start = 0", G2P_TESTS),
-    Mutant("runs_not_paired_across_k", "tendon_rl/experiments/stiffness_sweep.py",
-           "seeds = [run_seed(cfg.seed, i) for _, i in members]",
-           "seeds = [run_seed(cfg.seed, i + int(k)) for k, i in members]",
-           ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py"),
-           "stiffness_sweep or adaptation or g2p_alone or paired or monte_carlo"),
-    Mutant("claim2_ci_touching_0_counts_as_below", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
-           "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIM_TESTS, CLAIM_K),
-    Mutant("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report.py", "ci0 = c.ci_lo <= 0 <= c.ci_hi",
-           "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIM_TESTS, CLAIM_K),
-    Mutant("claim5_ci_touching_0_counts_as_above", "tendon_rl/report.py",
-           "good = (d.mean_diff > 0 and d.ci_lo > 0) if want_higher", "good = (d.mean_diff > 0 and d.ci_lo >= 0) if want_higher",
-           CLAIM_TESTS, CLAIM_K),
-    Mutant("claim4_rate_at_the_minimum_fails", "tendon_rl/report.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
-           "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIM_TESTS, CLAIM_K),
+    _m("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
+       '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_determinism.py",
+                                    "tests/test_batch_independence.py"), "alone"),
+    _m("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo.py", "entropy_coeff=cfg.entropy,",
+       "entropy_coeff=-cfg.entropy,", PPO, PPO_K),
+    _m("value_coefficient_ignored", "tendon_rl/algos/ppo.py", "critic_coeff=cfg.value_coef * 0.5,",
+       "critic_coeff=cfg.value_coef,", PPO, PPO_K),
+    _m("advantages_not_centred", "tendon_rl/algos/ppo.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
+       'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO, PPO_K),
+    _m("ppo_update_never_steps", "tendon_rl/algos/ppo.py", "                self.optimizer.step()\n",
+       "                pass\n", PPO, PPO_K),
+    _m("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:", "for opt in optimisers[2:]:",
+       ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py"), "sac"),
+    _m("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
+       "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P, "protocol or held_out or refinement"),
+    _m("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
+       "start = int(round(self.cfg.refine_drop * kin.shape[1]))", "start = 0", G2P, "refinement"),
+    _m("refinement_pairs_the_wrong_kinematics", "tendon_rl/algos/g2p/core.py",
+       "kinematics=torch.as_tensor(kin[:, start:], dtype=torch.float32)",
+       "kinematics=torch.as_tensor(kin[:, start - 1:-1], dtype=torch.float32)", G2P, "refinement"),
+    _m("runs_not_paired_across_k", "tendon_rl/experiments/stiffness_sweep.py",
+       "seeds = [run_seed(cfg.seed, i) for _, i in members]",
+       "seeds = [run_seed(cfg.seed, i + int(k)) for k, i in members]", RUNS, RUNS_K),
+    _m("claim2_ci_touching_0_counts_as_below", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+       "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIMS, "claim"),
+    _m("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report.py", "ci0 = c.ci_lo <= 0 <= c.ci_hi",
+       "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIMS, "claim"),
+    _m("claim5_ci_touching_0_counts_as_above", "tendon_rl/report.py",
+       "good = (d.mean_diff > 0 and d.ci_lo > 0) if want_higher", "good = (d.mean_diff > 0 and d.ci_lo >= 0) if want_higher",
+       CLAIMS, "claim"),
+    _m("claim4_rate_at_the_minimum_fails", "tendon_rl/report.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
+       "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIMS, "claim"),
 ]
 
 
@@ -162,16 +168,30 @@ def main() -> None:
     ap.add_argument("--ref", help="a commit whose tree (code and tests) to mutate; default: this checkout")
     ap.add_argument("--only", help="comma-separated mutant names")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's test run")
+    ap.add_argument("--jobs", type=int, default=1, help="mutants tested at once, each in its own copy")
     args = ap.parse_args()
     chosen = MUTANTS if not args.only else [m for m in MUTANTS if m.name in args.only.split(",")]
-    caught = 0
     with tempfile.TemporaryDirectory(prefix="tendon_rl-mutants-") as scratch:
-        tree = Path(scratch)
-        copy_tree(args.ref, tree)
-        for m in chosen:
-            status, elapsed, tail = run_mutant(tree, m, args.timeout)
-            caught += status == "CAUGHT"
-            print(f"{m.name:45s} {status:10s} {elapsed:6.1f} s  {tail}", flush=True)
+        trees = queue.Queue()
+        for w in range(args.jobs):
+            tree = Path(scratch) / str(w)
+            tree.mkdir()
+            copy_tree(args.ref, tree)
+            trees.put(tree)
+
+        def one(m):
+            tree = trees.get()
+            try:
+                return run_mutant(tree, m, args.timeout)
+            finally:
+                trees.put(tree)
+
+        with ThreadPoolExecutor(args.jobs) as pool:
+            results = pool.map(one, chosen)
+            caught = 0
+            for m, (status, elapsed, tail) in zip(chosen, results):
+                caught += status == "CAUGHT"
+                print(f"{m.name:45s} {status:10s} {elapsed:6.1f} s  {tail}", flush=True)
     print(f"caught: {caught}/{len(chosen)}")
 
 
