@@ -40,11 +40,11 @@ class Mutant:
 
 
 PPO = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
-PPO_K = "published or anneal or gae or surrogate or value or entropy or bandit or improves"
+PPO_K = "published or anneal or gae or surrogate or value or entropy or learns"
 G2P = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
 SEEDS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_interfaces.py", "tests/test_seeding.py")
-SEEDS_K = "seed or stream or babbling_collector"
-RUNS = ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_seeding.py")
+SEEDS_K = "seed or stream or noise or babbling_collector"
+RUNS = ("tests/test_reproduce.py", "tests/test_determinism.py", "tests/test_experiment_rows.py")
 RUNS_K = "stiffness_sweep or g2p_alone or paired or monte_carlo"
 CLAIMS = ("tests/test_report.py", "tests/test_claims.py")
 
@@ -136,14 +136,14 @@ def copy_tree(ref: str | None, dest: Path) -> None:
             shutil.copy2(ROOT / f, dest / f)
 
 
-def run_mutant(tree: Path, m: Mutant, timeout: float) -> tuple[str, float, str]:
+def run_mutant(tree: Path, m: Mutant, timeout: float, old: frozenset = frozenset()) -> tuple[str, float, str]:
     path = tree / m.file
     if not path.exists():
         return "NOT APPLICABLE (no such file)", 0.0, ""
     source = path.read_text()
     if source.count(m.old) != 1:
         return f"NOT APPLICABLE (text found {source.count(m.old)} times)", 0.0, ""
-    tests = [t for t in m.tests if (tree / t.split("::")[0]).exists()]
+    tests = [t for t in m.tests if (tree / t.split("::")[0]).exists() and t.split("::")[0] not in old]
     if not tests:
         return "NOT APPLICABLE (no test file)", 0.0, ""
     path.write_text(source.replace(m.old, m.new))
@@ -168,9 +168,15 @@ def main() -> None:
     ap.add_argument("--ref", help="a commit whose tree (code and tests) to mutate; default: this checkout")
     ap.add_argument("--only", help="comma-separated mutant names")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's test run")
+    ap.add_argument("--new-since", metavar="REF", help="run only the test files that commit REF does not have "
+                    "(a mutant the older tests caught stays caught: the tests are kept)")
     ap.add_argument("--jobs", type=int, default=1, help="mutants tested at once, each in its own copy")
     args = ap.parse_args()
     chosen = MUTANTS if not args.only else [m for m in MUTANTS if m.name in args.only.split(",")]
+    old = frozenset()
+    if args.new_since:
+        old = frozenset(subprocess.run(["git", "ls-tree", "-r", "--name-only", args.new_since, "tests/"], cwd=ROOT,
+                                       check=True, capture_output=True, text=True).stdout.split())
     with tempfile.TemporaryDirectory(prefix="tendon_rl-mutants-") as scratch:
         trees = queue.Queue()
         for w in range(args.jobs):
@@ -182,7 +188,7 @@ def main() -> None:
         def one(m):
             tree = trees.get()
             try:
-                return run_mutant(tree, m, args.timeout)
+                return run_mutant(tree, m, args.timeout, old)
             finally:
                 trees.put(tree)
 
