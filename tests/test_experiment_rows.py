@@ -10,7 +10,7 @@ from helpers import ROOT
 from tendon_rl import targets
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.experiments import stiffness_sweep
-from tendon_rl.experiments.common import p2p_target
+from tendon_rl.targets import p2p_target
 from tendon_rl.reproduce import resolve  # also registers the reproduce_schema config
 
 SMALL = {"babbling_samples": 1200, "babbling_discard": 200, "epochs": 2, "attempt_samples": 400}

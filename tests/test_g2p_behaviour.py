@@ -10,11 +10,11 @@ from hydra import compose, initialize_config_dir
 from helpers import ROOT
 
 from tendon_rl import targets
-from tendon_rl.algos.g2p.babbling import BabblingCollector
+from tendon_rl.algos.babbling import BabblingCollector
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.envs import make_model
 from tendon_rl.experiments import adaptation
-from tendon_rl.experiments.common import run_seed
+from tendon_rl.seeding import run_seed
 from tendon_rl.reproduce import resolve  # also registers the reproduce_schema config
 
 K = 5000.0
