@@ -6,7 +6,7 @@ miss it and have mean 0."""
 import numpy as np
 import pandas as pd
 
-from tendon_rl.report import FAILS, HOLDS, LOCOMOTION_MIN_RATE, evaluate_claims, paired_bootstrap_ci
+from tendon_rl.report import FAILS, HOLDS, evaluate_claims, paired_bootstrap_ci
 
 RUNS = 20
 KS = (0.0, 5000.0, 20000.0)  # below, inside and above the mid-range
@@ -84,7 +84,7 @@ def _locomotion(successes):
 
 
 def test_claim4_accepts_a_success_rate_exactly_at_its_minimum():
-    assert LOCOMOTION_MIN_RATE == 0.5
-    assert _check(_locomotion({0.0: 2, 5000.0: 4, 20000.0: 0}), "4", "4a").verdict == HOLDS  # 2/4 = 0.5
+    at_minimum = _check(_locomotion({0.0: 2, 5000.0: 4, 20000.0: 0}), "4", "4a")
+    assert "is >= 0.5" in at_minimum.rule and at_minimum.verdict == HOLDS  # 2/4 = 0.5
     assert _check(_locomotion({0.0: 1, 5000.0: 4, 20000.0: 0}), "4", "4a").verdict == FAILS  # 1/4 < 0.5
     assert _check(_locomotion({0.0: 4, 5000.0: 4, 20000.0: 4}), "4", "4a").verdict == FAILS  # not lower at high K

@@ -84,7 +84,7 @@ MUTANTS = [
        "if not path.exists() or not digest.exists():\n        return None\n",
        "if not path.exists():\n        return None\n    if not digest.exists():\n        return read_results(path)\n",
        ("tests/test_resume.py", "tests/test_fault_paths.py"), "damaged or digest or killed_experiment_resumes"),
-    _m("claim2_ci_rule_dropped", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+    _m("claim2_ci_rule_dropped", "tendon_rl/report/stiffness_sweep.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
        "good = c.mean_diff < 0", CLAIMS, "claim"),
     # More of our own.
     _m("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
@@ -110,14 +110,14 @@ MUTANTS = [
     _m("runs_not_paired_across_k", "tendon_rl/experiments/stiffness_sweep.py",
        "seeds = [run_seed(cfg.seed, i) for _, i in members]",
        "seeds = [run_seed(cfg.seed, i + int(k)) for k, i in members]", RUNS, RUNS_K),
-    _m("claim2_ci_touching_0_counts_as_below", "tendon_rl/report.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
+    _m("claim2_ci_touching_0_counts_as_below", "tendon_rl/report/stiffness_sweep.py", "good = c.mean_diff < 0 and c.ci_hi < 0",
        "good = c.mean_diff < 0 and c.ci_hi <= 0", CLAIMS, "claim"),
-    _m("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report.py", "ci0 = c.ci_lo <= 0 <= c.ci_hi",
-       "ci0 = c.ci_lo < 0 < c.ci_hi", CLAIMS, "claim"),
-    _m("claim5_ci_touching_0_counts_as_above", "tendon_rl/report.py",
+    _m("claim3_ci_touching_0_does_not_contain_it", "tendon_rl/report/adaptation.py", "ci0 = c.n > 1 and c.ci_lo <= 0 <= c.ci_hi",
+       "ci0 = c.n > 1 and c.ci_lo < 0 < c.ci_hi", CLAIMS, "claim"),
+    _m("claim5_ci_touching_0_counts_as_above", "tendon_rl/report/locomotion_ppo.py",
        "good = (d.mean_diff > 0 and d.ci_lo > 0) if want_higher", "good = (d.mean_diff > 0 and d.ci_lo >= 0) if want_higher",
        CLAIMS, "claim"),
-    _m("claim4_rate_at_the_minimum_fails", "tendon_rl/report.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
+    _m("claim4_rate_at_the_minimum_fails", "tendon_rl/report/locomotion_g2p.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
        "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIMS, "claim"),
 ]
 
