@@ -4,14 +4,13 @@ every K, as the README says)."""
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from helpers import ROOT
+from helpers import reproduce_config
 
 from tendon_rl import targets
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.experiments import stiffness_sweep
 from tendon_rl.targets import p2p_target
-from tendon_rl.reproduce import resolve  # also registers the reproduce_schema config
+from tendon_rl.reproduce import resolve
 
 SMALL = {"babbling_samples": 1200, "babbling_discard": 200, "epochs": 2, "attempt_samples": 400}
 SEED = 3
@@ -19,9 +18,8 @@ SEED = 3
 
 @pytest.fixture(scope="module")
 def rows():
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        cfg = compose("reproduce_schema", overrides=["experiment=stiffness_sweep", "stiffness=[0,7000]", f"seed={SEED}",
-                                                     "progress=false", *(f"g2p.{k}={v}" for k, v in SMALL.items())])
+    cfg = reproduce_config("experiment=stiffness_sweep", "stiffness=[0,7000]", f"seed={SEED}", "progress=false",
+                           *(f"g2p.{k}={v}" for k, v in SMALL.items()))
     return stiffness_sweep.run(resolve(cfg), [0, 1])
 
 

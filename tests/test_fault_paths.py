@@ -6,8 +6,7 @@ import signal
 
 import numpy as np
 import pandas as pd
-from hydra import compose, initialize_config_dir
-from helpers import ROOT
+from helpers import reproduce_config
 from test_resume import TINY_G2P, finish, start, wait_for
 
 from tendon_rl.envs import make_model, tasks
@@ -28,8 +27,7 @@ def _args(out):
 
 
 def _reproduce(args):
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        return reproduce(compose("reproduce_schema", overrides=args))
+    return reproduce(reproduce_config(*args))
 
 
 def test_a_batch_without_its_digest_is_computed_again(tmp_path):

@@ -6,8 +6,7 @@ right map and refines at the right stiffness."""
 import mujoco
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from helpers import ROOT
+from helpers import reproduce_config
 
 from tendon_rl import targets
 from tendon_rl.algos.babbling import BabblingCollector
@@ -15,12 +14,13 @@ from tendon_rl.algos.g2p.core import G2P, G2PConfig
 from tendon_rl.envs import make_model
 from tendon_rl.experiments import adaptation
 from tendon_rl.seeding import run_seed
-from tendon_rl.reproduce import resolve  # also registers the reproduce_schema config
+from tendon_rl.experiments.configs import AdaptationG2PConfig
+from tendon_rl.reproduce import resolve
 
 K = 5000.0
 TRAIN = G2PConfig(babbling_samples=3200, babbling_discard=200, epochs=8)
-SMALL = G2PConfig(babbling_samples=1200, babbling_discard=200, epochs=2, refine_epochs=1, attempt_samples=200,
-                  adaptation_refinements=1)
+SMALL = AdaptationG2PConfig(babbling_samples=1200, babbling_discard=200, epochs=2, refine_epochs=1,
+                            attempt_samples=200, adaptation_refinements=1)
 
 
 @pytest.fixture(scope="module")
@@ -91,11 +91,10 @@ def test_refinement_pairs_the_posture_after_each_sample_with_the_activation_appl
 
 def test_each_adaptation_condition_starts_from_its_first_stiffness_map_and_refines_at_its_second():
     a, b = 7000.0, 1000.0
-    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
-        cfg = compose("reproduce_schema", overrides=["experiment=adaptation", f"stiffness=[{a},{b}]", "progress=false",
-                                                     *(f"g2p.{k}={getattr(SMALL, k)}" for k in (
-                                                         "babbling_samples", "babbling_discard", "epochs", "refine_epochs",
-                                                         "attempt_samples", "adaptation_refinements"))])
+    cfg = reproduce_config("experiment=adaptation", f"stiffness=[{a},{b}]", "progress=false",
+                           *(f"g2p.{k}={getattr(SMALL, k)}" for k in ("babbling_samples", "babbling_discard", "epochs",
+                                                                      "refine_epochs", "attempt_samples",
+                                                                      "adaptation_refinements")))
     rows = [r for r in adaptation.run(resolve(cfg), [0]) if r["task"] == "cyclical" and r["joint"] in ("hip", "knee")]
     got = {(r["condition"], r["step"], r["joint"]): r["value"] for r in rows}
     target = targets.cyclical(SMALL.attempt_samples)[None]
