@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from tendon_rl import targets
+from tendon_rl.algos.configs import WalkSearchConfig
 from tendon_rl.algos.ensemble import EnsembleMLP
 from tendon_rl.algos.g2p import locomotion as L
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
@@ -87,7 +88,7 @@ def test_ppo_runs_are_the_same_alone_and_in_an_odd_batch_at_every_position():
 
 def test_the_locomotion_search_is_the_same_alone_and_in_a_batch():
     cfg = G2PConfig(babbling_samples=1213, babbling_discard=200, epochs=2)
-    loc = L.LocomotionConfig(steps=2, max_exploration=3, exploitation=2, threshold=0.05)
+    loc = WalkSearchConfig(steps=2, max_exploration=3, exploitation=2, threshold=0.05)
     seeds, ks = [4, 9, 4], [4000.0, 1000.0, 0.0]
 
     def search(seeds, ks):
