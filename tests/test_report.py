@@ -716,6 +716,23 @@ def test_fig5_draws_the_configured_success_threshold(tmp_path):
     assert "run with, 4 m" in (tmp_path / "c/report.md").read_text()
 
 
+def test_the_report_command_fails_in_one_line_with_the_common_exit_codes(tmp_path):
+    """A missing or damaged input is a bad value (2), an out that cannot be written a failed write (1)."""
+    locomotion_table(n_runs=3).to_csv(tmp_path / "results.csv", index=False)
+    (tmp_path / "taken").write_text("a file, not a directory")
+
+    def report(*args):
+        return subprocess.run([sys.executable, "-m", "tendon_rl.report", *map(str, args)],
+                              capture_output=True, text=True, env={**os.environ, "PYTHONPATH": ROOT})
+
+    missing = report(tmp_path / "none.csv", tmp_path / "a")
+    assert missing.returncode == 2 and missing.stderr.startswith(f"python -m tendon_rl.report: error: {tmp_path / 'none.csv'}: ")
+    assert len(missing.stderr.splitlines()) == 1 and not (tmp_path / "a").exists()
+    unwritable = report(tmp_path / "results.csv", tmp_path / "taken")
+    assert unwritable.returncode == 1, unwritable.stderr
+    assert unwritable.stderr == f"python -m tendon_rl.report: error: could not write {tmp_path / 'taken'}: File exists\n"
+
+
 def test_the_report_command_imports_no_simulation_or_learning(tmp_path):
     df = pd.concat([sweep_table(n_runs=2, epochs=3), locomotion_table(n_runs=3), ppo_table(n_runs=2, episodes=5)])
     df.to_csv(tmp_path / "results.csv", index=False)

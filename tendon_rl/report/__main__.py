@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.report.document import write_report
 from tendon_rl.report.schema import read_results
 
@@ -39,12 +40,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--title", default=None)
     args = ap.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    try:
-        written = write_report(read_results(args.results), args.out_dir, title=args.title,
-                               config=recorded_config(args.results))
-    except (OSError, ValueError) as e:  # a damaged table or an unwritable out: one line, nothing half-written
-        print(f"python -m tendon_rl.report: error: {args.results}: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
+    with one_line_errors(ap.prog, "files are written whole, so none is half-written", args.out_dir):
+        try:
+            table, config = read_results(args.results), recorded_config(args.results)
+        except (OSError, ValueError) as e:  # an unreadable or damaged input is a bad value, not a failed write
+            raise ConfigError(f"{args.results}: {e}") from None
+        try:
+            written = write_report(table, args.out_dir, title=args.title, config=config)
+        except ValueError as e:  # a table that validates but that an experiment's part cannot use
+            raise ConfigError(f"{args.results}: {e}") from None
     for p in written:
         print(p)
 
