@@ -28,6 +28,28 @@ def check_choices(args: list[str], group: str, names) -> None:
                 raise ConfigError(f"{group} must be one of {', '.join(names)}; got {value!r}")
 
 
+# Option groups renamed after runs were recorded, new name: old name. ``locomotion`` also
+# named the PPO task and the G2P experiment; ``walk_search`` says which. The old override
+# still works, and an identity keeps the old name, so recorded runs keep their ids.
+RENAMED = {"walk_search": "locomotion"}
+
+
+def renamed_overrides(args: list[str], prefix: str = "") -> list[str]:
+    """``args`` with each override of a renamed group (``<prefix>locomotion.threshold=2``,
+    ``+``/``~`` forms too) written with its new name."""
+    out = []
+    for arg in args:
+        for new, old in RENAMED.items():
+            arg = re.sub(rf"^(\+{{0,2}}|~){re.escape(prefix + old)}(?=[.=@]|$)", rf"\g<1>{prefix}{new}", arg)
+        out.append(arg)
+    return out
+
+
+def recorded_names(section: dict) -> dict:
+    """``section`` of an identity with renamed groups under their recorded (old) names."""
+    return {RENAMED.get(k, k): v for k, v in section.items()}
+
+
 def remove_if_empty(path: Path) -> None:
     """Remove ``path`` if it is an empty directory (one Hydra made for a run that failed)."""
     try:

@@ -44,6 +44,7 @@ import pandas as pd
 import yaml
 
 from tendon_rl import report as rp
+from tendon_rl.commands import RENAMED
 from tendon_rl.config import NOT_IDENTITY
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.files import write_atomic
@@ -60,6 +61,14 @@ MAX_PANELS = 16
 
 class GatherError(ConfigError):
     """Nothing to gather: the message names the directory."""
+
+
+def _current_names(config: dict) -> dict:
+    """A flattened config.yaml with renamed groups under their new names (``algo.locomotion.steps``
+    recorded before the rename is ``algo.walk_search.steps``), so old and new runs of one condition pair."""
+    old_to_new = {f"algo.{old}.": f"algo.{new}." for new, old in RENAMED.items()}
+    return {next((new + k[len(old):] for old, new in old_to_new.items() if k.startswith(old)), k): v
+            for k, v in config.items()}
 
 
 @dataclass
@@ -126,7 +135,7 @@ def find_runs(root: Path) -> tuple[list[Run], list[tuple[Path, str]], list[tuple
         config = {}
         if (d / "config.yaml").exists():
             try:
-                config = _flatten(yaml.safe_load((d / "config.yaml").read_text()) or {})
+                config = _current_names(_flatten(yaml.safe_load((d / "config.yaml").read_text()) or {}))
             except (OSError, yaml.YAMLError):
                 config = {}
         runs.append(Run(d, record, config))

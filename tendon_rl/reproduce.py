@@ -34,7 +34,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.algos.configs import PPOConfig, WalkSearchConfig
-from tendon_rl.commands import CONFIG_DIR, check_choices, resolver_text
+from tendon_rl.commands import CONFIG_DIR, check_choices, recorded_names, renamed_overrides, resolver_text
 from tendon_rl.config import model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
@@ -67,7 +67,8 @@ LEGACY_IDENTITY = {"g2p": asdict(AdaptationG2PConfig()), "locomotion": asdict(Wa
 
 def identity(cfg: DictConfig) -> dict:
     """What the numbers of an experiment depend on (not where they go, how many runs, or how batched)."""
-    data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+    data = recorded_names({k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items()
+                           if k not in NOT_IDENTITY})
     data |= {k: v | data.get(k, {}) for k, v in LEGACY_IDENTITY.items()}
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
@@ -192,6 +193,7 @@ def _main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    sys.argv[1:] = renamed_overrides(sys.argv[1:])
     with one_line_errors("tendon_rl.reproduce", "nothing was run", "."):
         check_choices(sys.argv[1:], "experiment", list(EXPERIMENTS))
     _main()

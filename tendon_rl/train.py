@@ -21,7 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import algos
-from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, resolver_text
+from tendon_rl.commands import CONFIG_DIR, check_choices, recorded_names, remove_if_empty, renamed_overrides, resolver_text
 from tendon_rl import config
 from tendon_rl.config import NOT_IDENTITY, TrainConfig, model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
@@ -45,6 +45,8 @@ def identity(cfg: DictConfig) -> dict:
             data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    if isinstance(data.get("algo"), dict):
+        data["algo"] = recorded_names(data["algo"])
     algo = algos.registry.of(cfg)
     data["algo_name"] = algo.name
     if data.get("task") is None:
@@ -173,6 +175,7 @@ def _main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    sys.argv[1:] = renamed_overrides(sys.argv[1:], "algo.")
     with one_line_errors("tendon_rl.train", "nothing was run", "."):
         check_choices(sys.argv[1:], "algo", algos.names())
     _main()

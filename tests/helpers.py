@@ -9,7 +9,7 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 
 from tendon_rl import algos
-from tendon_rl.commands import CONFIG_DIR, check_choices
+from tendon_rl.commands import CONFIG_DIR, check_choices, renamed_overrides
 from tendon_rl.experiments import EXPERIMENTS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -17,6 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def config(*overrides):
     """The composed train config with ``overrides``, as the command line would give it."""
+    overrides = renamed_overrides(list(overrides), "algo.")
     check_choices(list(overrides), "algo", algos.names())
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
         return compose("train", overrides=list(overrides))
@@ -24,6 +25,7 @@ def config(*overrides):
 
 def reproduce_config(*overrides):
     """The composed reproduce config with ``overrides``, as the command line would give it."""
+    overrides = renamed_overrides(list(overrides))
     check_choices(list(overrides), "experiment", list(EXPERIMENTS))
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
         return compose("reproduce", overrides=list(overrides))

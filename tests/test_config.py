@@ -78,7 +78,7 @@ def test_an_experiment_shows_and_takes_only_its_own_options(name):
     cfg = reproduce_config(f"experiment={name}")
     own = {f.name for f in dataclasses.fields(EXPERIMENTS[name].config)}
     assert set(cfg) == own and cfg.experiment == name
-    others = {"g2p": "g2p.epochs=3", "ppo": "ppo.rollout=128", "locomotion": "locomotion.steps=3",
+    others = {"g2p": "g2p.epochs=3", "ppo": "ppo.rollout=128", "walk_search": "locomotion.steps=3",
               "checkpoint_s": "checkpoint_s=5"}
     for key, override in others.items():
         if key in own:
@@ -89,3 +89,36 @@ def test_an_experiment_shows_and_takes_only_its_own_options(name):
     if "g2p" in own and name != "adaptation":  # the refinement rounds are adaptation's alone
         with pytest.raises(Exception, match="Could not override 'g2p.adaptation_refinements'"):
             reproduce_config(f"experiment={name}", "g2p.adaptation_refinements=2")
+
+
+@pytest.mark.parametrize("old, new", [("locomotion.threshold=2.5", "walk_search.threshold=2.5"),
+                                      ("locomotion.steps=4", "walk_search.steps=4"),
+                                      ("++locomotion.exploitation=5", "++walk_search.exploitation=5")])
+def test_the_walk_search_keeps_its_old_override_name_and_its_identity(old, new):
+    from tendon_rl.reproduce import identity
+    from tendon_rl.train import config_hash, run_id
+
+    a, b = (reproduce_config("experiment=locomotion_g2p", o) for o in (old, new))
+    assert a == b and a.walk_search != reproduce_config("experiment=locomotion_g2p").walk_search
+    # an identity keeps the recorded name, so an out written before the rename goes on
+    assert identity(a) == identity(b) and "locomotion" in identity(a) and "walk_search" not in identity(a)
+    t, u = (config("algo=g2p", "task=walk", f"algo.{o.lstrip('+')}") for o in (old, new))
+    assert t == u and run_id(t) == run_id(u) and config_hash(t) == config_hash(u)
+    assert run_id(t) != run_id(config("algo=g2p", "task=walk"))
+    # the PPO task and the G2P experiment keep their names: they are in run ids and results
+    assert reproduce_config("experiment=locomotion_g2p", "walk_search.steps=3").experiment == "locomotion_g2p"
+    assert run_id(config("algo=ppo")).startswith("locomotion-k0-s0-")
+
+
+def test_the_command_line_takes_the_old_walk_search_name():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.reproduce", "experiment=locomotion_g2p",
+                        "locomotion.threshold=2.5", "--cfg", "job"], capture_output=True, text=True, cwd=root,
+                       env={**__import__("os").environ, "PYTHONPATH": str(root)}, timeout=120)
+    assert p.returncode == 0, p.stderr
+    shown = OmegaConf.create(p.stdout)
+    assert shown.walk_search.threshold == 2.5 and "locomotion" not in shown

@@ -700,6 +700,7 @@ def test_fig5_draws_the_configured_success_threshold(tmp_path):
     from tendon_rl.report.locomotion_g2p import success_threshold
 
     assert success_threshold({"locomotion": {"threshold": 2.5, "exploitation": 16}, "g2p": {"epochs": 3}}) == 2.5
+    assert success_threshold({"walk_search": {"threshold": 2.5, "exploitation": 16}, "g2p": {"epochs": 3}}) == 2.5
     assert success_threshold({"g2p": {"epochs": 3}}) is None and success_threshold({}) is None
     df = locomotion_table(n_runs=4)
     rp.write_report(df, tmp_path / "a", n_boot=50, config={"locomotion": {"threshold": 2.5}, "runs": 4})

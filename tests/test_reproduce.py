@@ -113,7 +113,7 @@ def test_locomotion_ppo_writes_displacement_per_episode(tmp_path):
 def test_locomotion_g2p_writes_a_row_per_run_and_metric(tmp_path):
     out = tmp_path / "walk"
     reproduce(config("experiment=locomotion_g2p", "runs=2", "stiffness=[0,4000]", "g2p.babbling_samples=2000",
-                     "g2p.epochs=3", "locomotion.max_exploration=3", "locomotion.exploitation=2", f"out={out}",
+                     "g2p.epochs=3", "walk_search.max_exploration=3", "walk_search.exploitation=2", f"out={out}",
                      "progress=false"))
     df = read_results(out / "results.csv")
     assert set(df.metric) <= {"success", "reward", "energy", "exploration_attempts"}

@@ -156,7 +156,7 @@ def test_g2p_walk_searches_and_records_the_best_attempt(tmp_path):
     from tendon_rl.recording import read_scalars, summarize
 
     cfg = config("algo=g2p", "task=walk", "stiffness=4000", "algo.babbling_samples=3000", "algo.epochs=5",
-                 "algo.locomotion.max_exploration=4", "algo.locomotion.exploitation=2")
+                 "algo.walk_search.max_exploration=4", "algo.walk_search.exploitation=2")
     metrics = run(cfg, tmp_path)
     assert 1 <= metrics["exploration_attempts"] <= 4 and metrics["success"] == (metrics["reward"] >= 3.0)
     if "features" in metrics:

@@ -79,7 +79,7 @@ class G2PAlgoConfig(G2PConfig):
     """G2P: in the air (task babble, cyclical or p2p: both attempts follow babbling), or
     walking (task=walk: the locomotion search with the babbled map)."""
 
-    locomotion: WalkSearchConfig = field(default_factory=WalkSearchConfig)
+    walk_search: WalkSearchConfig = field(default_factory=WalkSearchConfig)
 
 
 @dataclass

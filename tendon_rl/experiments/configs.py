@@ -89,7 +89,7 @@ class LocomotionG2PConfig(ExperimentConfig):
     runs: int = option(100, "Monte Carlo runs, paired across stiffness", rule=integer(1))
     out: str = option("results/locomotion_g2p", "output directory")
     g2p: G2PConfig = field(default_factory=G2PConfig)
-    locomotion: WalkSearchConfig = field(default_factory=WalkSearchConfig)
+    walk_search: WalkSearchConfig = field(default_factory=WalkSearchConfig)
 
 
 @dataclass

@@ -25,7 +25,7 @@ def run(cfg, runs, checkpoint=None) -> list[dict]:
     g2p = G2P(cfg.g2p, [run_seed(cfg.seed, i) for _, i in members], progress=cfg.progress, **cfg.model)
     g2p.babble(stiffness)
     g2p.fit()
-    found = search(g2p, stiffness, cfg.locomotion)
+    found = search(g2p, stiffness, cfg.walk_search)
     rows = []
     for m, (k, i) in enumerate(members):
         base = dict(experiment=NAME, condition="", stiffness=k, run=i, task="walk", step=0, joint="")

@@ -62,7 +62,7 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
     """The locomotion search of one run; its best attempt is recorded to rerun."""
     from tendon_rl.recording import record_trajectory
 
-    found = search(g2p, [cfg.stiffness], cfg.algo.locomotion)
+    found = search(g2p, [cfg.stiffness], cfg.algo.walk_search)
     metrics = {"diverged": bool(g2p.diverged[0]), "success": bool(found["success"][0]),
                "reward": float(found["reward"][0]), "energy": float(found["energy"][0]),
                "exploration_attempts": int(found["exploration_attempts"][0]),
@@ -70,8 +70,8 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
     features = found["features"][0]
     if np.isfinite(features).all():
         metrics["features"] = features.tolist()
-        walker = Walker(g2p, [cfg.stiffness], cfg.algo.locomotion)
-        command = g2p.trainer.predict(attempt_kinematics(features[None], cfg.algo.locomotion.steps, g2p.dt))
+        walker = Walker(g2p, [cfg.stiffness], cfg.algo.walk_search)
+        command = g2p.trainer.predict(attempt_kinematics(features[None], cfg.algo.walk_search.steps, g2p.dt))
         out, _ = walker.env.play(command, record=("act",))
         x = out["qpos"][0][:, walker.x]
         record_trajectory(run_dir / "best_walk.rrd", walker.env.model, out["qpos"][0], dt=g2p.dt,
