@@ -229,3 +229,18 @@ def test_gather_of_a_directory_without_a_complete_run_is_an_error(tmp_path):
         (f"tendon_rl.gather: error: no complete run (a metrics.json of tendon_rl.train) under {tmp_path} "
          "(1 incomplete run directories)")]
     assert not (tmp_path / "results.csv").exists() and not (tmp_path / "report.md").exists()
+
+
+def test_gather_pairs_a_walk_search_recorded_under_its_old_name_with_a_new_one(tmp_path):
+    """A run written before ``locomotion`` became ``walk_search`` differs from a new one only
+    in its threshold, and the condition names that option once, by its new name."""
+    for name, group, threshold in (("old", "locomotion", 2.5), ("new", "walk_search", 3.0)):
+        d = tmp_path / "g2p" / name
+        d.mkdir(parents=True)
+        (d / "config.yaml").write_text(f"task: walk\nstiffness: 2000.0\nseed: 0\nalgo:\n  {group}:\n"
+                                       f"    threshold: {threshold}\n    steps: 10\n")
+        (d / "metrics.json").write_text(json.dumps({"algo": "g2p", "task": "walk", "stiffness": 2000.0, "seed": 0,
+                                                    "run_id": name, "config_hash": f"h{name}", "reward": 1.0}))
+    runs, _, _ = find_runs(tmp_path)
+    assert set(results_table(runs)["condition"]) == {"algo.walk_search.threshold=2.5",
+                                                     "algo.walk_search.threshold=3"}
