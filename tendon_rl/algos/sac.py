@@ -89,6 +89,16 @@ def _train(cfg: DictConfig, log) -> dict:
     base = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.algo.num_envs, seed=cfg.seed, **cfg.model)
     keys = observation_keys(base)
     env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
+    return train(env, a, log, desc=f"sac on {cfg.task}")
+
+
+def train(env, a, log, desc: str = "sac") -> dict:
+    """SAC on ``env`` with the options ``a`` (:class:`SACConfig`), from torch's global generator.
+
+    ``env``: a TorchRL env with an ``observation`` entry, ``("next", "diverged")`` beside its
+    reward and ``RewardSum``'s ``episode_reward``. Its own module so that a test can train on
+    a task whose best action is known.
+    """
     actor, qvalue = make_modules(env, a.hidden)
     with torch.no_grad():  # initialise any lazy shapes and check the wiring once
         td = env.fake_tensordict()
@@ -111,7 +121,7 @@ def _train(cfg: DictConfig, log) -> dict:
 
     returns, diverged, frames, updates, last = [], 0, 0, 0, None
     start = time.perf_counter()
-    with tqdm(total=a.total_frames, unit="frame", desc=f"sac on {cfg.task}", leave=False) as bar:
+    with tqdm(total=a.total_frames, unit="frame", desc=desc, leave=False) as bar:
         for batch in collector:
             done = batch["next", "done"]
             returns += batch["next", "episode_reward"][done].tolist()
