@@ -99,7 +99,7 @@ MUTANTS = [
     _m("ppo_update_never_steps", "tendon_rl/algos/ppo/trainer.py", "                self.optimizer.step()\n",
        "                pass\n", PPO, PPO_K),
     _m("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:", "for opt in optimisers[2:]:",
-       ("tests/test_algorithms.py", "tests/test_ppo_behaviour.py"), "sac"),
+       ("tests/test_algorithms.py", "tests/test_sac_behaviour.py"), "sac"),
     _m("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
        "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P, "protocol or held_out or refinement"),
     _m("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
