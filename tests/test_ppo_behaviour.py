@@ -122,3 +122,34 @@ def test_a_short_seeded_training_learns_an_easy_task_through_the_real_update():
         ppo.update(td, update)
     first, last = rewards[0].numpy(), rewards[-1].numpy()
     assert np.all(last - first > 1.0), (first, last)
+
+
+def test_advantages_are_normalised_per_run_before_the_loss():
+    """One update of one minibatch holding the whole rollout: the gradient it leaves equals
+    the gradient of the loss (each run's mean, summed over runs) on advantages normalised
+    by hand, per run: (A - mean A) / (std A + 1e-8), std with Bessel's correction."""
+    R, T = 2, 64
+    ppo = PPO(PPOConfig(rollout=T, minibatch=T, epochs=1, max_grad_norm=1e6), [5000.0, 0.0], [0, 1])
+    g = torch.Generator().manual_seed(4)
+    obs = torch.randn(R, T, 8, generator=g)
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        td = ppo.actor(TensorDict(observation=obs, batch_size=[R, T]))
+    # Rewards far from 0 and unlike per run, so that centring and scaling both matter.
+    reward = 3.0 + torch.tensor([[1.0], [4.0]]) * torch.randn(R, T, generator=g)
+    done = torch.zeros(R, T, 1, dtype=torch.bool)
+    done[:, 15::16] = True
+    td["next"] = TensorDict(observation=torch.randn(R, T, 8, generator=g), reward=reward[..., None],
+                            done=done, terminated=done, truncated=torch.zeros_like(done), batch_size=[R, T])
+    ref = td.clone()
+    with torch.no_grad():
+        ppo.gae(ref)
+    adv = ref["advantage"]
+    assert (adv.mean(1).abs() > 0.5).all()  # the centring is not a no-op
+    ref["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
+    ppo._anneal(0)
+    out = ppo.loss(ref)
+    total = sum(out[k].reshape(R, -1).mean(1).sum() for k in ("loss_objective", "loss_critic", "loss_entropy"))
+    want = torch.autograd.grad(total, ppo.params)
+    ppo.update(td, 0)
+    for p, w in zip(ppo.params, want):
+        torch.testing.assert_close(p.grad, w, rtol=1e-4, atol=1e-6)

@@ -40,7 +40,7 @@ class Mutant:
 
 
 PPO = ("tests/test_ppo.py", "tests/test_ppo_behaviour.py")
-PPO_K = "published or anneal or gae or surrogate or value or entropy or learns"
+PPO_K = "published or anneal or gae or surrogate or value or entropy or learns or advantage"
 G2P = ("tests/test_g2p.py", "tests/test_g2p_behaviour.py")
 SEEDS = ("tests/test_batched.py", "tests/test_g2p.py", "tests/test_interfaces.py", "tests/test_seeding.py")
 SEEDS_K = "seed or stream or noise or babbling_collector"
