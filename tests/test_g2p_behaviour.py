@@ -3,14 +3,20 @@ predicts babbling it never saw, every one of its inputs matters, refinement lear
 what was really applied at each posture, and each adaptation condition starts from the
 right map and refines at the right stiffness."""
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
+import torch
 from helpers import reproduce_config
+from tensordict import TensorDict
 
-from tendon_rl import targets
+from tendon_rl import seeding, targets
 from tendon_rl.algos.babbling import BabblingCollector
+from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.core import G2P, G2PConfig
+from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import make_model
 from tendon_rl.experiments import adaptation
 from tendon_rl.seeding import run_seed
@@ -109,3 +115,34 @@ def test_each_adaptation_condition_starts_from_its_first_stiffness_map_and_refin
             assert (got[cond, step, "hip"], got[cond, step, "knee"]) == (hip, knee), (cond, step)
             g.refine(rec)
     assert got["A_B", 0, "hip"] != got["B_B", 0, "hip"] and got["A_B", 0, "hip"] != got["A_A", 0, "hip"]
+
+
+def test_the_protocol_split_keeps_validation_samples_out_of_training():
+    """Per member, every epoch's minibatches together are one 80 % of the samples, each once,
+    and the validation MSE is taken on the other 20 %: the same split all through one fit."""
+    E, n, epochs = 2, 1000, 2
+    rngs = seeding.generators([0, 1], E, seeding.MAP)
+    trainer = InverseMapTrainer(make_inverse_map([torch_generator(r) for r in rngs]), rngs)
+    g = torch.Generator().manual_seed(7)
+    data = TensorDict(kinematics=torch.randn(E, n, 6, generator=g), activation=torch.rand(E, n, 3, generator=g),
+                      batch_size=[E, n])
+    calls = []  # the kinematics of every call of the loss: minibatches, then the validation set, per epoch
+    trainer.loss.register_forward_pre_hook(lambda module, args: calls.append(args[0]["kinematics"].clone()))
+    trainer.fit(data, epochs)
+    per_epoch = math.ceil(800 / 32) + 1
+    assert len(calls) == epochs * per_epoch
+    for e in range(E):
+        index = {tuple(row.tolist()): i for i, row in enumerate(data["kinematics"][e])}
+        assert len(index) == n  # every sample is recognisable by its kinematics
+
+        def samples(k):
+            return [index[tuple(row.tolist())] for row in k[e]]
+
+        val = set(samples(calls[per_epoch - 1]))
+        assert len(val) == 200
+        for epoch in range(epochs):
+            block = calls[epoch * per_epoch:(epoch + 1) * per_epoch]
+            trained = [i for k in block[:-1] for i in samples(k)]
+            assert len(trained) == 800 and len(set(trained)) == 800
+            assert not set(trained) & val and set(trained) | val == set(range(n))
+            assert set(samples(block[-1])) == val
