@@ -100,8 +100,11 @@ MUTANTS = [
        "                pass\n", PPO, PPO_K),
     _m("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:", "for opt in optimisers[2:]:",
        ("tests/test_algorithms.py", "tests/test_sac_behaviour.py"), "sac"),
+    # The split not applied: epochs draw from the first 80 % of the data as given, about a
+    # fifth of them validation samples. (``data[rows, split]`` would be an equivalent mutant:
+    # the epochs' permutations of range(n_train) reach only its first n_train entries.)
     _m("map_trains_on_validation_too", "tendon_rl/algos/g2p/inverse_map.py",
-       "train = data[rows, split[:, :n_train]]", "train = data[rows, split]", G2P, "protocol or held_out or refinement"),
+       "train = data[rows, split[:, :n_train]]", "train = data", G2P, "protocol or held_out or refinement"),
     _m("refinement_keeps_the_first_fifth", "tendon_rl/algos/g2p/core.py",
        "start = int(round(self.cfg.refine_drop * kin.shape[1]))", "start = 0", G2P, "refinement"),
     _m("refinement_pairs_the_wrong_kinematics", "tendon_rl/algos/g2p/core.py",
