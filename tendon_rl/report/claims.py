@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tendon_rl.report.fmt import fk
+
 HOLDS, FAILS, NOT_TESTABLE = "HOLDS", "DOES NOT HOLD", "NOT TESTABLE"
 #: The range of K the paper calls "mid-range" (claims 2, 4 and 5), N/m, both ends included.
 MID_RANGE = (2000.0, 10000.0)
@@ -49,6 +51,23 @@ class Claim:
 def untestable(name, statement, rule, reason, decisive=True) -> Check:
     """A check that could not be made, with the reason."""
     return Check(name, statement, rule, NOT_TESTABLE, [], reason, decisive)
+
+
+def mid_range_split(ks, lo_mid, hi_mid):
+    """The ends and the mid-range K of a sorted K list, and why a mid-range claim cannot be
+    tested on it ("" if it can): the lowest K must lie below the mid-range, the highest above
+    it, and some K within it."""
+    k_lo, k_hi = ks[0], ks[-1]
+    mid = [k for k in ks if lo_mid <= k <= hi_mid and k not in (k_lo, k_hi)]
+    if not k_lo < lo_mid:
+        reason = f"the lowest K in the table ({fk(k_lo)}) is not below the mid-range"
+    elif not k_hi > hi_mid:
+        reason = f"the highest K in the table ({fk(k_hi)}) is not above the mid-range"
+    elif not mid:
+        reason = f"no K value in the mid-range [{fk(lo_mid)}, {fk(hi_mid)}]"
+    else:
+        reason = ""
+    return k_lo, k_hi, mid, reason
 
 
 def verdict(ok: bool) -> str:

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from tendon_rl.report import ppo_aggregates
-from tendon_rl.report.claims import MID_RANGE, Check, Claim, untestable, verdict
+from tendon_rl.report.claims import MID_RANGE, Check, Claim, mid_range_split, untestable, verdict
 from tendon_rl.report.experiment import Context, ExperimentReport, Figure
 from tendon_rl.report.fmt import cell, fk, md_table, num, p_text
 from tendon_rl.report.plots import k_colors, pyplot, save_fig
@@ -232,19 +232,12 @@ def _claim5(ctx: Context) -> Claim:
     elif len(ks) < 3:
         reason = f"needs at least 3 stiffness values, the table has {len(ks)}"
     else:
-        k_lo, k_hi = ks[0], ks[-1]
-        mid = [k for k in ks if lo_mid <= k <= hi_mid and k not in (k_lo, k_hi)]
+        k_lo, k_hi, mid, reason = mid_range_split(ks, lo_mid, hi_mid)
         need = [k_lo] + mid + [k_hi]
         c = runs[runs["complete"]]
         n_complete = c.groupby("stiffness")["run"].nunique().reindex(ks).fillna(0).astype(int)
         paired_runs = sorted(set.intersection(*(set(c.loc[c["stiffness"] == k, "run"]) for k in need)))
-        if not k_lo < lo_mid:
-            reason = f"the lowest K in the table ({fk(k_lo)}) is not below the mid-range"
-        elif not k_hi > hi_mid:
-            reason = f"the highest K in the table ({fk(k_hi)}) is not above the mid-range"
-        elif not mid:
-            reason = f"no K value in the mid-range [{fk(lo_mid)}, {fk(hi_mid)}]"
-        elif len(paired_runs) < min_runs:
+        if not reason and len(paired_runs) < min_runs:
             reason = (f"needs at least {min_runs} runs complete at every K compared, the table has "
                       f"{len(paired_runs)} (complete runs per K: "
                       + ", ".join(f"{fk(k)}: {int(n_complete[k])}" for k in need) + ")")

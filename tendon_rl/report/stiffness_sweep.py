@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from tendon_rl.report.claims import MID_RANGE, Check, Claim, untestable, verdict
+from tendon_rl.report.claims import MID_RANGE, Check, Claim, mid_range_split, untestable, verdict
 from tendon_rl.report.experiment import COMPARISON_COLUMNS, Context, ExperimentReport, Figure
 from tendon_rl.report.fmt import JOINT_ORDER, TASK_ORDER, cell, ci_text, fk, md_table, num, ordered, p_cell, p_text, pct
 from tendon_rl.report.plots import k_colors, pyplot, save_fig
@@ -94,14 +94,7 @@ def _claim2(ctx: Context) -> Claim:
     elif len(ks) < 3:
         reason = f"needs at least 3 stiffness values, the table has {len(ks)}"
     else:
-        k_lo, k_hi = ks[0], ks[-1]
-        mid = [k for k in ks if lo_mid <= k <= hi_mid and k not in (k_lo, k_hi)]
-        if not k_lo < lo_mid:
-            reason = f"the lowest K in the table ({fk(k_lo)}) is not below the mid-range"
-        elif not k_hi > hi_mid:
-            reason = f"the highest K in the table ({fk(k_hi)}) is not above the mid-range"
-        elif not mid:
-            reason = f"no K value in the mid-range [{fk(lo_mid)}, {fk(hi_mid)}]"
+        k_lo, k_hi, mid, reason = mid_range_split(ks, lo_mid, hi_mid)
     if reason:
         return Claim("2", statement, "Fig. 3", [untestable("2a", st_a, rule_a, reason),
                                                   untestable("2b", st_b, rule_b, reason)])
