@@ -72,6 +72,8 @@ def identity(cfg: DictConfig) -> dict:
     data |= {k: v | data.get(k, {}) for k, v in LEGACY_IDENTITY.items()}
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    if EXPERIMENTS[cfg.experiment].numerics > 1:  # (absent at 1: outs written before it resume)
+        data["numerics"] = EXPERIMENTS[cfg.experiment].numerics
     return data
 
 

@@ -20,15 +20,21 @@ class Experiment:
     config: type  # its options and their defaults (the published protocol)
     module: str  # where run(cfg, runs, checkpoint) lives
     figure: str  # what it reproduces
+    # Bumped when the same config gives other numbers, so that an out computed before is
+    # refused rather than resumed with old and new batches mixed. 2: G2P's map no longer
+    # rounds its last outputs by their position in the batch (issue 9).
+    numerics: int = 1
 
 
 EXPERIMENTS = {
     e.name: e
     for e in (
         Experiment("stiffness_sweep", StiffnessSweepConfig, "tendon_rl.experiments.stiffness_sweep",
-                   "paper Figs. 2 and 3"),
-        Experiment("adaptation", AdaptationConfig, "tendon_rl.experiments.adaptation", "paper Fig. 4"),
-        Experiment("locomotion_g2p", LocomotionG2PConfig, "tendon_rl.experiments.locomotion_g2p", "paper Fig. 5"),
+                   "paper Figs. 2 and 3", numerics=2),
+        Experiment("adaptation", AdaptationConfig, "tendon_rl.experiments.adaptation", "paper Fig. 4",
+                   numerics=2),
+        Experiment("locomotion_g2p", LocomotionG2PConfig, "tendon_rl.experiments.locomotion_g2p", "paper Fig. 5",
+                   numerics=2),
         Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6"),
     )
 }
