@@ -36,3 +36,34 @@ def cli(run_dir, *args):
     env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
     return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={run_dir}", *args],
                           check=False, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+def mj_rollout(m, ctrl, edit=None):
+    """qpos, qvel and act after each ``mj_step`` of ``m`` from its initial state under ``ctrl``
+    [T, nu]; ``edit(m)`` first changes the model (a runtime K, say)."""
+    import mujoco
+    import numpy as np
+
+    if edit:
+        edit(m)
+    d = mujoco.MjData(m)
+    out = []
+    for u in ctrl:
+        d.ctrl[:] = u
+        mujoco.mj_step(m, d)
+        out.append(np.concatenate([d.qpos, d.qvel, d.act]))
+    return np.array(out)
+
+
+def env_steps(env, actions):
+    """Step a TorchRL ``env`` through ``actions`` [T, N, 3] without resets; stacked ``next`` tds."""
+    import torch
+
+    td = env.reset()
+    out = []
+    for a in actions:
+        td["action"] = torch.as_tensor(a, dtype=torch.float32)
+        td = env.step(td)
+        out.append(td["next"].clone())
+        td = td["next"]
+    return torch.stack(out, dim=1)

@@ -14,18 +14,7 @@ from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl import targets
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import TASKS
-
-
-def run(env, actions):
-    """Step ``env`` through ``actions`` [T, N, 3] without resets; stacked ``next`` tds."""
-    td = env.reset()
-    out = []
-    for a in actions:
-        td["action"] = torch.as_tensor(a, dtype=torch.float32)
-        td = env.step(td)
-        out.append(td["next"].clone())
-        td = td["next"]
-    return torch.stack(out, dim=1)
+from helpers import env_steps as run  # noqa: E402
 
 
 @pytest.mark.parametrize("n", [1, 64])

@@ -12,19 +12,9 @@ import tendon_rl  # noqa: F401  (registers the gymnasium ids)
 from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs import domain, make_env, make_model
 from tendon_rl.envs.tasks import energy_returned
+from helpers import env_steps as run  # noqa: E402
 
 SPEC_REST = np.array([2.12713, 1.23408, 1.65515])  # straight-leg lengths of the model spec, m
-
-
-def run(env, actions):
-    td = env.reset()
-    out = []
-    for a in actions:
-        td["action"] = torch.as_tensor(a, dtype=torch.float32)
-        td = env.step(td)
-        out.append(td["next"].clone())
-        td = td["next"]
-    return torch.stack(out, dim=1)
 
 
 def mujoco_alone(model, actions):

@@ -9,6 +9,7 @@ from mujoco import batch as mjbatch
 
 from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS, make_model
+from helpers import mj_rollout as babble  # noqa: E402
 
 
 def body(m, name):
@@ -182,18 +183,6 @@ def test_tendons_wrap_the_right_side_over_the_whole_joint_box(air):
         fd = np.stack([(tendon_state(air, d, np.add(q, dq))[0] - tendon_state(air, d, np.subtract(q, dq))[0]) / (2 * e)
                        for dq in ([e, 0], [0, e])], axis=1)
         np.testing.assert_allclose(J, fd, atol=1e-7)
-
-
-def babble(m, ctrl, model_edit=None):
-    if model_edit:
-        model_edit(m)
-    d = mujoco.MjData(m)
-    out = []
-    for u in ctrl:
-        d.ctrl[:] = u
-        mujoco.mj_step(m, d)
-        out.append(np.concatenate([d.qpos, d.qvel, d.act]))
-    return np.array(out)
 
 
 @pytest.mark.parametrize("variant, integrator", [("air", "Euler"), ("walk", "Euler"), ("gantry", "Euler"),

@@ -9,6 +9,7 @@ import pytest
 
 from tendon_rl.algos.babbling import babbling_signal
 from tendon_rl.envs.model import make_model, model_xml
+from helpers import mj_rollout as rollout  # noqa: E402
 
 SPEC_REST = [2.12713, 1.23408, 1.65515]  # the straight-leg lengths of the model spec, m
 # A grid beyond the joint box (babbling pushes past the limits), where each tendon is
@@ -70,18 +71,6 @@ def test_a_tension_only_spring_is_the_two_way_spring_of_its_stretched_tendons_al
         some_slack += not stretched.all()
         np.testing.assert_allclose(d1.qfrc_spring, d2.qfrc_spring, rtol=1e-12, atol=1e-9)
     assert some_slack > 20
-
-
-def rollout(m, ctrl, edit=None):
-    if edit:
-        edit(m)
-    d = mujoco.MjData(m)
-    out = []
-    for u in ctrl:
-        d.ctrl[:] = u
-        mujoco.mj_step(m, d)
-        out.append(np.concatenate([d.qpos, d.qvel, d.act]))
-    return np.array(out)
 
 
 def test_one_stiffness_is_three_equal_ones_and_the_default_is_the_paper_spring():
