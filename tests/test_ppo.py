@@ -33,9 +33,11 @@ def test_lr_and_clip_anneal_linearly_to_zero():
     ppo._anneal(0)
     assert ppo.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
     assert float(ppo.loss.clip_epsilon) == pytest.approx(0.2)
+    assert float(ppo.loss.clip_value) == pytest.approx(0.2)
     ppo._anneal(ppo.updates // 2)
     assert ppo.optimizer.param_groups[0]["lr"] == pytest.approx(0.5e-3)
     assert float(ppo.loss.clip_epsilon) == pytest.approx(0.1)
+    assert float(ppo.loss.clip_value) == pytest.approx(0.1)  # baselines' cliprange clips the value too
 
 
 def test_sampling_noise_is_per_run():

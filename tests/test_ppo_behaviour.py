@@ -6,6 +6,7 @@ easy task through the real update."""
 import math
 
 import numpy as np
+import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -70,21 +71,30 @@ def _loss_inputs(ppo, ratio, advantage, value_offset, value_target):
     return td, v, std
 
 
-def test_the_clipped_surrogate_value_clipping_and_entropy_are_their_formulas():
+@pytest.mark.parametrize("done", [0.0, 0.5])
+def test_the_clipped_surrogate_value_clipping_and_entropy_are_their_formulas(done):
+    """At the start (clip 0.2) and half-way (baselines' cliprange annealed with the
+    learning rate: 0.1 for the ratio AND the value), the loss terms are their formulas."""
     ppo = _ppo()
-    ppo._anneal(0)
+    clip = CLIP * (1 - done)
+    ppo._anneal(int(ppo.updates * done))
     ratio = torch.tensor([[0.5, 0.9, 1.1, 1.5, 0.7, 1.3], [1.0, 0.75, 1.25, 2.0, 0.85, 1.19]])
     adv = torch.tensor([[1.0, -2.0, 1.0, -1.0, -0.5, 2.0], [0.3, 1.0, -1.0, 1.0, -1.0, 1.0]])
     offset = torch.tensor([[0.5, -0.5, 0.1, -0.1, 0.3, -0.3], [0.0, 1.0, -1.0, 0.25, -0.25, 0.05]])
     ret = torch.tensor([[1.0, -1.0, 0.0, 2.0, -2.0, 0.5], [0.2, -0.3, 0.4, -0.5, 1.5, -1.5]])
     td, v, std = _loss_inputs(ppo, ratio, adv, offset, ret)
     out = ppo.loss(td)
-    surrogate = -torch.minimum(ratio * adv, ratio.clamp(1 - CLIP, 1 + CLIP) * adv)
+    surrogate = -torch.minimum(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv)
     torch.testing.assert_close(out["loss_objective"].reshape(2, -1), surrogate, rtol=1e-4, atol=1e-5)
     v_old = v + offset
-    v_clipped = v_old + (v - v_old).clamp(-CLIP, CLIP)
-    critic = VALUE_COEF * 0.5 * torch.maximum((v - ret) ** 2, (v_clipped - ret) ** 2)
-    torch.testing.assert_close(out["loss_critic"].reshape(2, -1), critic, rtol=1e-4, atol=1e-5)
+
+    def critic(c):
+        v_clipped = v_old + (v - v_old).clamp(-c, c)
+        return VALUE_COEF * 0.5 * torch.maximum((v - ret) ** 2, (v_clipped - ret) ** 2)
+
+    torch.testing.assert_close(out["loss_critic"].reshape(2, -1), critic(clip), rtol=1e-4, atol=1e-5)
+    if done:  # the inputs tell the clips apart: the value clip left at 0.2 would give other terms
+        assert not torch.allclose(critic(CLIP), critic(clip), rtol=1e-4, atol=1e-5)
     entropy = (0.5 + 0.5 * math.log(2 * math.pi) + std.log()).sum(-1).expand(2, 6)
     torch.testing.assert_close(out["loss_entropy"].reshape(2, -1), -ENTROPY * entropy, rtol=1e-4, atol=1e-6)
 

@@ -124,20 +124,16 @@ def test_locomotion_g2p_writes_a_row_per_run_and_metric(tmp_path):
 
 
 def test_an_out_computed_before_g2p_numbers_changed_is_refused_not_mixed(tmp_path):
-    """Issue 9's fix changed G2P's numbers for the same config: an experiment out whose
-    manifest predates it (no ``numerics`` in its identity) must not resume with old and new
-    batches mixed. PPO's numbers did not change, so its old outs still resume."""
+    """Issue 9's fix changed G2P's numbers for the same config, issue 15's (the value clip
+    annealed) PPO's: an experiment out whose manifest predates it (no ``numerics`` in its
+    identity) must not resume with old and new batches mixed."""
     from tendon_rl.reproduce import MANIFEST, identity, prepare_out
 
-    for experiment, refused in (("stiffness_sweep", True), ("adaptation", True), ("locomotion_g2p", True),
-                                ("locomotion_ppo", False)):
+    for experiment in ("stiffness_sweep", "adaptation", "locomotion_g2p", "locomotion_ppo"):
         cfg = config(f"experiment={experiment}", f"out={tmp_path / experiment}")
         old = {k: v for k, v in identity(cfg).items() if k != "numerics"}
         out = tmp_path / experiment
         out.mkdir()
         (out / MANIFEST).write_text(json.dumps({"experiment": experiment, "identity": old}))
-        if refused:
-            with pytest.raises(ConfigError, match=r"another config \(differs in: numerics\)"):
-                prepare_out(out, cfg)
-        else:
+        with pytest.raises(ConfigError, match=r"another config \(differs in: numerics\)"):
             prepare_out(out, cfg)

@@ -122,6 +122,8 @@ MUTANTS = [
        CLAIMS, "claim"),
     _m("claim4_rate_at_the_minimum_fails", "tendon_rl/report/locomotion_g2p.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
        "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIMS, "claim"),
+    _m("value_clip_not_annealed", "tendon_rl/algos/ppo/trainer.py", "self.loss.clip_value.fill_(self.cfg.clip * frac)",
+       "self.loss.clip_value.fill_(self.cfg.clip)", PPO, PPO_K),
 ]
 
 

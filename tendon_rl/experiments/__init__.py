@@ -22,7 +22,8 @@ class Experiment:
     figure: str  # what it reproduces
     # Bumped when the same config gives other numbers, so that an out computed before is
     # refused rather than resumed with old and new batches mixed. 2: G2P's map no longer
-    # rounds its last outputs by their position in the batch (issue 9).
+    # rounds its last outputs by their position in the batch (issue 9); PPO's value clip
+    # anneals with the ratio's, as in baselines (it stayed at 0.2: issue 15).
     numerics: int = 1
 
 
@@ -35,7 +36,8 @@ EXPERIMENTS = {
                    numerics=2),
         Experiment("locomotion_g2p", LocomotionG2PConfig, "tendon_rl.experiments.locomotion_g2p", "paper Fig. 5",
                    numerics=2),
-        Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6"),
+        Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6",
+                   numerics=2),
     )
 }
 

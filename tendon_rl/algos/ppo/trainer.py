@@ -95,10 +95,14 @@ class PPO:
         self.seconds_before = 0.0  # training seconds of the processes before a resume, up to their checkpoint
 
     def _anneal(self, update: int) -> None:
+        # baselines' cliprange anneals both clips: the ratio's and the value's. TorchRL's
+        # clip_value is a buffer of its own, copied from clip_epsilon only when the loss
+        # is built, so it must be set here too (it stayed at 0.2 before numerics 2).
         frac = 1.0 - update / self.updates if self.cfg.anneal else 1.0
         for group in self.optimizer.param_groups:
             group["lr"] = self.cfg.lr * frac
         self.loss.clip_epsilon.fill_(self.cfg.clip * frac)
+        self.loss.clip_value.fill_(self.cfg.clip * frac)
 
     def update(self, batch: TensorDict, update: int) -> dict[str, float]:
         """One PPO update of every run on its rollout ``[R, rollout]``."""
