@@ -14,13 +14,48 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
-from tendon_rl.envs.model import INTEGRATORS, SPRINGS, check_series_stiffness, check_stiffness_poly
+from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, TENDON_STIFFNESS, check_series_stiffness,
+                                  check_stiffness_poly, check_tendon_stiffness)
 from tendon_rl.envs.tasks import TASKS
-from tendon_rl.fields import check, integer, number, one_of, option
+from tendon_rl.fields import Rule, check, integer, number, one_of, option
 
-STIFFNESS = number(0.0, words="a finite number >= 0 (N/m)")
 SECONDS = number(0.0, words="a finite number of seconds >= 0")
 
+
+def stiffness_value(k):
+    """A run's ``stiffness`` as it computes and records it: a number as a float (every
+    tendon), a list as a list of floats (one per tendon); anything else as it is, for
+    :data:`STIFFNESS` to refuse. (A float, so that ``stiffness=5000`` stays the run it was
+    when the field took only numbers: the same identity and run id.)"""
+    def one(v):
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+    if isinstance(k, (list, tuple, ListConfig)):
+        return [one(v) for v in k]
+    return one(k)
+
+
+def stiffness_text(k, sep: str = "-") -> str:
+    """A run's stiffness in a name: ``7000``, or per tendon ``1000-2000-4000`` (``sep`` between)."""
+    k = stiffness_value(k)
+    return sep.join(f"{v:g}" for v in k) if isinstance(k, list) else f"{k:g}"
+
+
+def _stiffness_error(k) -> str | None:
+    """The model's message for a stiffness it refuses (None: allowed)."""
+    k = stiffness_value(k)
+    if isinstance(k, bool) or isinstance(k, list) and any(isinstance(v, bool) for v in k):
+        return f"stiffness must be {TENDON_STIFFNESS}; got {k!r}"
+    try:
+        check_tendon_stiffness(k, "stiffness")
+    except ValueError as e:
+        return str(e)
+    except TypeError:  # (a dict, say: no length)
+        return f"stiffness must be {TENDON_STIFFNESS}; got {k!r}"
+    return None
+
+
+# train's stiffness: one K for every tendon, or one per tendon (the model's rule and words).
+STIFFNESS = Rule(lambda k: _stiffness_error(k) is None, TENDON_STIFFNESS, "[1,2]", message=_stiffness_error)
 
 @dataclass
 class ModelConfig:
@@ -79,7 +114,9 @@ class TrainConfig:
 
     task: str | None = option(None, f"what the algorithm runs on: a task ({', '.join(TASKS)}) or what the "
                               "algorithm names (g2p: air, walk); null: the algorithm's own")
-    stiffness: float = option(0.0, "parallel tendon stiffness K", unit="N/m", rule=STIFFNESS)
+    # (Any: a number or a list, which the rule checks before any work.)
+    stiffness: Any = option(0.0, "parallel tendon stiffness K", unit="N/m", rule=STIFFNESS)
+
     seed: int = option(0, "seeds every random stream of the run", rule=integer(0))
     out: str = option("runs", "runs go to <out>/<algo>/<run id>; a completed run there is not run again")
     checkpoint_s: float = option(60.0, "time between checkpoints of a resumable algorithm (PPO)", unit="s",

@@ -30,6 +30,9 @@ class Rule:
     test: Callable[[Any], bool]
     allowed: str  # completes "<field> must be ..."
     refused: str = "nope"  # a value it refuses, as the command line writes it (for tests and docs)
+    # The message for a refused value, where the check that owns the rule words it
+    # (the model's, for stiffness); None: "<field> must be <allowed>; got <value>".
+    message: Callable[[Any], str] | None = None
 
 
 def _is_int(v) -> bool:
@@ -112,7 +115,8 @@ def check(node, config: type, prefix: str = "") -> None:
         rule = f.metadata.get("rule")
         value = _value(node, f.name)
         if rule is not None and not rule.test(value):
-            raise ConfigError(f"{prefix}{f.name} must be {rule.allowed}; got {value!r}")
+            text = rule.message(value) if rule.message else f"{f.name} must be {rule.allowed}; got {value!r}"
+            raise ConfigError(f"{prefix}{text}")
     for relation in getattr(config, "CHECKS", ()):
         message = relation(node)
         if message:

@@ -7,7 +7,9 @@ joblib or a Ray sweep, on one machine or several sharing ``DIR``) and writes int
 * ``results.csv``: one value per row, the columns of ``tendon_rl.reproduce``
   (:data:`COLUMNS`): ``experiment`` = ``train_<algo>``; ``condition`` = the config fields
   that differ between the runs of that algorithm other than stiffness, seed and task
-  (``"steps=20,algo.p_jump=0.01"``; "" when none do); ``run`` = seed; ``step`` = 0 for a
+  (``"steps=20,algo.p_jump=0.01"``; "" when none do), after ``K=1000/2000/4000`` for a run
+  with one stiffness per tendon (whose ``stiffness`` is then their mean); ``run`` = seed; ``step`` = 0 for a
+
   scalar, the 1-based index in a curve (a list: per episode, per epoch); ``joint`` = the
   key of a ``{"hip", "knee", "mean"}`` dict ("" otherwise; a nested dict's outer keys
   join the metric name, ``metric.key``). Booleans are 1.0 / 0.0; ``timing`` (machine
@@ -99,9 +101,18 @@ def _number(x) -> float | None:
     return None
 
 
+def _stiffness(k) -> tuple[float, str] | None:
+    """A record's stiffness as its rows hold it: (K, "") for a number; for one per tendon,
+    their mean and the condition ``K=1000/2000/4000`` (values %g); None if it is neither."""
+    if isinstance(k, list) and k and all(_number(v) is not None and not isinstance(v, bool) for v in k):
+        return float(np.mean(k)), "K=" + "/".join(f"{float(v):g}" for v in k)
+    x = _number(k)
+    return None if x is None or isinstance(k, bool) else (x, "")
+
+
 def _is_record(r) -> bool:
     return (isinstance(r, dict) and isinstance(r.get("algo"), str) and isinstance(r.get("config_hash"), str)
-            and _number(r.get("stiffness")) is not None and isinstance(r.get("seed"), int)
+            and _stiffness(r.get("stiffness")) is not None and isinstance(r.get("seed"), int)
             and not isinstance(r.get("seed"), bool))
 
 
@@ -205,7 +216,10 @@ def results_table(runs: Sequence[Run]) -> pd.DataFrame:
     rows = []
     for run, cond in zip(runs, _conditions(runs)):
         r = run.record
-        base = (f"train_{r['algo']}", cond, float(r["stiffness"]), int(r["seed"]), str(r.get("task") or ""))
+        k, per_tendon = _stiffness(r["stiffness"])
+        cond = ",".join(c for c in (per_tendon, cond) if c)
+        base = (f"train_{r['algo']}", cond, k, int(r["seed"]), str(r.get("task") or ""))
+
         for key, value in r.items():
             if key not in NOT_METRICS:
                 for metric, step, joint, x in _rows(key, value):

@@ -23,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl import algos
 from tendon_rl.commands import CONFIG_DIR, check_choices, recorded_names, remove_if_empty, renamed_overrides, resolver_text
 from tendon_rl import config
-from tendon_rl.config import NOT_IDENTITY, TrainConfig, model_identity
+from tendon_rl.config import NOT_IDENTITY, TrainConfig, model_identity, stiffness_text, stiffness_value
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -45,6 +45,8 @@ def identity(cfg: DictConfig) -> dict:
             data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    if "stiffness" in data:  # (a plain list, or a number as the float it always was)
+        data["stiffness"] = stiffness_value(data["stiffness"])
     if isinstance(data.get("algo"), dict):
         data["algo"] = recorded_names(data["algo"])
     algo = algos.registry.of(cfg)
@@ -64,9 +66,16 @@ def config_hash(cfg: DictConfig) -> str:
 
 def run_id(cfg: DictConfig) -> str:
     """The run's directory name: readable for the fields a sweep varies, unique by digest:
-    ``<task>-k<stiffness>-s<seed>-<digest>``."""
+    ``<task>-k<stiffness>-s<seed>-<digest>``, a stiffness per tendon as ``k1000-2000-4000``."""
     data = identity(cfg)
-    return f"{data['task']}-k{data['stiffness']:g}-s{data['seed']}-{config_hash(cfg)[:10]}"
+    return f"{data['task']}-k{_text(data['stiffness'])}-s{data['seed']}-{config_hash(cfg)[:10]}"
+
+
+def _text(k) -> str:
+    try:
+        return stiffness_text(k)
+    except (TypeError, ValueError):  # (named before it is checked: the check gives the error)
+        return str(k)
 
 
 def write_json(path: Path, data) -> None:
@@ -108,6 +117,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if cfg.task is None:
         cfg.task = algo.task
     validate(cfg)
+    cfg.stiffness = stiffness_value(cfg.stiffness)  # (what config.yaml and the algorithm see)
     digest = config_hash(cfg)
     record = completed(run_dir, digest)
     if record is not None:
@@ -121,7 +131,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     start = time.perf_counter()
     metrics = algo.run(cfg, run_dir)
     timing = {"seconds": time.perf_counter() - start} | {k: metrics.pop(k) for k in TIMING if k in metrics}
-    record = {"algo": algo.name, "task": cfg.task, "stiffness": cfg.stiffness, "seed": cfg.seed,
+    record = {"algo": algo.name, "task": cfg.task, "stiffness": stiffness_value(cfg.stiffness), "seed": cfg.seed,
               "run_id": run_id(cfg), "config_hash": digest, **metrics, "timing": timing}
     write_json(run_dir / "metrics.json", record)
     return record

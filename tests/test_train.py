@@ -25,7 +25,6 @@ def test_composition_defaults_and_overrides():
 
 
 @pytest.mark.parametrize("override, message", [
-    ("stiffness=abc", "stiffness=abc"),
     ("stifness=5", "stifness"),
     ("algo.num_envs=1.5", "num_envs"),
     ("num_envs=2", "num_envs"),  # an option of the algorithms that read it: algo.num_envs
@@ -43,6 +42,8 @@ def test_composition_errors(override, message):
     ("stiffness=inf", "stiffness must be a finite number >= 0"),
     ("task=swim", "task must be one of babble, cyclical, p2p, walk, locomotion; got 'swim'"),
     ("stiffness=nan", "stiffness must be a finite number >= 0 (N/m); got nan"),
+    # (a number or a list, so a word is refused by its rule, no longer by Hydra's type)
+    ("stiffness=abc", "stiffness must be a finite number >= 0 (N/m); got 'abc'"),
     ("algo.num_envs=0", "algo.num_envs must be an integer >= 1; got 0"),
     ("algo.steps=0", "algo.steps must be an integer >= 1; got 0"),
     ("model.tendon_damping=-1", "model.tendon_damping must be a finite number >= 0 (N·s/m); got -1.0"),

@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from tendon_rl.algos.babbling import babbling_policy
 from tendon_rl.algos.common import Episodes, logger
+from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import get_task
 
@@ -28,7 +29,8 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     steps = cfg.algo.steps or task.time_limit
     n = cfg.algo.num_envs
     env = TransformedEnv(
-        make_env(cfg.task, stiffness=cfg.stiffness, num_envs=n, seed=cfg.seed, **cfg.model),
+        # One run's K in each of its simulations (a flat list of three would be one K per simulation).
+        make_env(cfg.task, stiffness=[stiffness_value(cfg.stiffness)], num_envs=n, seed=cfg.seed, **cfg.model),
         StepCounter())
     policy = babbling_policy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
     # The largest chunk that divides the run, so the collector gathers exactly n * steps.
@@ -37,7 +39,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                           auto_register_policy_transforms=False)
     episodes, total_reward, frames = Episodes(n), 0.0, 0
     start = time.perf_counter()
-    with logger(cfg, run_dir, name=f"random_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log, \
+    with logger(cfg, run_dir, name=f"random_{cfg.task}_k{stiffness_text(cfg.stiffness)}_s{cfg.seed}") as log, \
             tqdm(total=n * steps, unit="step", desc=f"random on {cfg.task}", leave=False) as bar:
         for batch in collector:
             episodes.add(batch)

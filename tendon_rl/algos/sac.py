@@ -33,6 +33,7 @@ from tqdm import tqdm
 from tendon_rl import seeding
 from tendon_rl.algos.common import logger, single_threaded
 from tendon_rl.algos.configs import SACConfig  # noqa: F401  (its options; registered in tendon_rl.algos)
+from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.envs import make_env
 
 # Observation entries the policy sees: the chassis and joints where the body has a
@@ -74,7 +75,8 @@ def _finite(x) -> float | None:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    with single_threaded(), logger(cfg, run_dir, name=f"sac_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
+    name = f"sac_{cfg.task}_k{stiffness_text(cfg.stiffness)}_s{cfg.seed}"
+    with single_threaded(), logger(cfg, run_dir, name=name) as log:
         metrics = _train(cfg, log)
         log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
         return metrics
@@ -86,7 +88,9 @@ def _train(cfg: DictConfig, log) -> dict:
     # Network init, action sampling, random frames and buffer sampling use torch's global generator.
     torch.manual_seed(int(rng.integers(2**62)))
 
-    base = make_env(cfg.task, stiffness=cfg.stiffness, num_envs=cfg.algo.num_envs, seed=cfg.seed, **cfg.model)
+    # One run's K in each of its simulations (a flat list of three would be one K per simulation).
+    base = make_env(cfg.task, stiffness=[stiffness_value(cfg.stiffness)], num_envs=cfg.algo.num_envs, seed=cfg.seed,
+                    **cfg.model)
     keys = observation_keys(base)
     env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
     return train(env, a, log, desc=f"sac on {cfg.task}")

@@ -80,14 +80,18 @@ def check_stiffness(stiffness, name: str = "stiffness") -> float:
     return k
 
 
+# What a stiffness per tendon may be, as the messages say it (completes "<field> must be ...").
+TENDON_STIFFNESS = "a number or three numbers (T0, T1, T2), each finite and >= 0 (N/m)"
+
+
 def check_tendon_stiffness(stiffness, name: str = "stiffness") -> tuple[float, float, float]:
-    """K of the three tendons (T0, T1, T2), N/m: one finite number >= 0 for all three, or three."""
+    """K of the three tendons (T0, T1, T2), N/m: one finite number >= 0 for all three, or three.
+    The one rule of a stiffness per tendon (train's ``stiffness`` is checked here too)."""
     if np.ndim(stiffness) == 0:
         k = check_stiffness(stiffness, name)
         return k, k, k
     if len(stiffness) != len(TENDONS):
-        raise ValueError(f"{name} must be a number or three numbers (T0, T1, T2), each finite and >= 0 (N/m); "
-                         f"got {len(stiffness)} values")
+        raise ValueError(f"{name} must be {TENDON_STIFFNESS}; got {len(stiffness)} values")
     return tuple(check_stiffness(v, name) for v in stiffness)
 
 

@@ -23,6 +23,7 @@ from tendon_rl import targets  # noqa: E402
 from tendon_rl.algos.common import logger  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
+from tendon_rl.config import stiffness_text, stiffness_value  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
 from tendon_rl.files import atomic_path  # noqa: E402
 from tendon_rl.targets import JOINT_NAMES, p2p_target  # noqa: E402
@@ -62,7 +63,7 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
     """The locomotion search of one run; its best attempt is recorded to rerun."""
     from tendon_rl.recording import record_trajectory
 
-    found = search(g2p, [cfg.stiffness], cfg.algo.walk_search)
+    found = search(g2p, [stiffness_value(cfg.stiffness)], cfg.algo.walk_search)
     metrics = {"diverged": bool(g2p.diverged[0]), "success": bool(found["success"][0]),
                "reward": float(found["reward"][0]), "energy": float(found["energy"][0]),
                "exploration_attempts": int(found["exploration_attempts"][0]),
@@ -70,13 +71,13 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
     features = found["features"][0]
     if np.isfinite(features).all():
         metrics["features"] = features.tolist()
-        walker = Walker(g2p, [cfg.stiffness], cfg.algo.walk_search)
+        walker = Walker(g2p, [stiffness_value(cfg.stiffness)], cfg.algo.walk_search)
         command = g2p.trainer.predict(attempt_kinematics(features[None], cfg.algo.walk_search.steps, g2p.dt))
         out, _ = walker.env.play(command, record=("act",))
         x = out["qpos"][0][:, walker.x]
         record_trajectory(run_dir / "best_walk.rrd", walker.env.model, out["qpos"][0], dt=g2p.dt,
                           activation=out["act"][0], contacts=True, extra_scalars={"chassis_x": x},
-                          name=f"tendon_rl_g2p_walk_k{cfg.stiffness:g}_s{cfg.seed}")
+                          name=f"tendon_rl_g2p_walk_k{stiffness_text(cfg.stiffness)}_s{cfg.seed}")
     return metrics
 
 
@@ -84,9 +85,10 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     from tendon_rl.recording import record_trajectory
 
     c = cfg.algo
-    with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{cfg.stiffness:g}_s{cfg.seed}") as log:
+    k = stiffness_value(cfg.stiffness)  # a number, or one per tendon: the run's one entry of a batch's list
+    with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{stiffness_text(k)}_s{cfg.seed}") as log:
         g2p = G2P(c, [cfg.seed], **cfg.model)
-        g2p.babble([cfg.stiffness])
+        g2p.babble([k])
         curves = g2p.fit()
         for e, (tr, va) in enumerate(zip(curves["train_mse"][0], curves["val_mse"][0])):
             log.log({"train/mse": float(tr), "train/val_mse": float(va), "epoch": e + 1})
@@ -95,11 +97,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             log.summary({f"eval/{k}": v for k, v in metrics.items() if not isinstance(v, list)})
             return metrics
         n = c.attempt_samples
-        attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [cfg.stiffness], "cyclical attempt"),
-                    "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [cfg.stiffness], "p2p attempt")}
+        attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [k], "cyclical attempt"),
+                    "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [k], "p2p attempt")}
         metrics = {"diverged": bool(g2p.diverged[0]),
                    "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
-        model = make_model("air", cfg.stiffness, **cfg.model)
+        model = make_model("air", k, **cfg.model)
         for task, rec in attempts.items():
             err = g2p.rmse(rec)[0]
             metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
@@ -109,7 +111,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             record_trajectory(run_dir / f"attempt_{task}.rrd", model, qpos, dt=g2p.dt,
                               activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
                               tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
-                              name=f"tendon_rl_g2p_{task}_k{cfg.stiffness:g}_s{cfg.seed}",
+                              name=f"tendon_rl_g2p_{task}_k{stiffness_text(k)}_s{cfg.seed}",
                               extra_scalars={k: rec[k][0].numpy()
                                              for k in ("muscle_force", "spring_force", "elastic_energy")})
         _figures(run_dir, curves, attempts, g2p.dt)

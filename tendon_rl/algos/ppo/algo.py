@@ -15,6 +15,7 @@ import torch
 
 from tendon_rl.algos.common import logger
 from tendon_rl.algos.ppo.trainer import PPO
+from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.files import atomic_path
 
 
@@ -60,8 +61,9 @@ def run(cfg, run_dir: Path) -> dict:
     from tendon_rl.recording import record_trajectory
 
     began = time.perf_counter()
-    with logger(cfg, run_dir, name=f"ppo_k{cfg.stiffness:g}_s{cfg.seed}") as log:
-        ppo = PPO(cfg.algo, [cfg.stiffness], [cfg.seed], **cfg.model)
+    k, name = stiffness_value(cfg.stiffness), stiffness_text(cfg.stiffness)  # a number, or one per tendon
+    with logger(cfg, run_dir, name=f"ppo_k{name}_s{cfg.seed}") as log:
+        ppo = PPO(cfg.algo, [k], [cfg.seed], **cfg.model)
 
         def log_update(update, logs):
             ep = ppo.episodes.returns[0]
@@ -71,10 +73,10 @@ def run(cfg, run_dir: Path) -> dict:
                             checkpoint_every_s=cfg.checkpoint_s)[0]
         diverged = ppo.episodes.diverged[0]
         ev = evaluate(ppo)
-        record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", cfg.stiffness, **cfg.model),
+        record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", k, **cfg.model),
                           ev["qpos"], dt=ppo.control_dt, activation=ev["action"], contacts=True,
                           extra_scalars={"chassis_x": ev["qpos"][:, 0], "reward": ev["reward"]},
-                          name=f"tendon_rl_ppo_k{cfg.stiffness:g}_s{cfg.seed}")
+                          name=f"tendon_rl_ppo_k{name}_s{cfg.seed}")
         metrics = {"episodes": len(returns),
                    "displacement": [0.01 * r for r in returns],
                    "displacement_m": [r * ppo.control_dt for r in returns],
@@ -82,7 +84,7 @@ def run(cfg, run_dir: Path) -> dict:
         metrics["final_displacement"] = metrics["displacement"][-1] if returns else None
         metrics["diverged_episodes"] = int(sum(diverged))
         learning_curve(run_dir / "learning_curve.png", metrics["displacement_m"], diverged,
-                       f"PPO, K = {cfg.stiffness:g} N/m, seed {cfg.seed}")
+                       f"PPO, K = {stiffness_text(k, '/')} N/m, seed {cfg.seed}")
         log.summary({"eval/displacement_m": metrics["eval_displacement_m"]})
     metrics["seconds"] = ppo.seconds_before + time.perf_counter() - began
     return metrics
@@ -98,6 +100,7 @@ def summary(record: dict) -> str:
     paper = record["final_displacement"]
     paper = "" if paper is None else f" ({paper:.4g} as the paper's 0.01 x return)"
     seconds = record["timing"]["seconds"]
-    return (f"ppo, K = {record['stiffness']:g} N/m, seed {record['seed']}: {record['episodes']} episodes "
-            f"in {seconds:.1f} s; last episode's displacement {metres(last)}{paper}, evaluation episode's "
-            f"{metres(record['eval_displacement_m'])}; {record['diverged_episodes']} diverged episodes")
+    return (f"ppo, K = {stiffness_text(record['stiffness'], '/')} N/m, seed {record['seed']}: "
+            f"{record['episodes']} episodes in {seconds:.1f} s; last episode's displacement {metres(last)}{paper}, "
+            f"evaluation episode's {metres(record['eval_displacement_m'])}; {record['diverged_episodes']} "
+            "diverged episodes")
