@@ -17,6 +17,7 @@ MAP = 2  # inverse-map initialisation, train/validation splits, minibatch shuffl
 TARGETS = 3  # G2P task targets
 SEARCH = 4  # G2P locomotion feature search
 POLICY = 5  # RL policies (PPO, SAC)
+CODESIGN = 6  # the co-design search: each generation's training seeds, the optimiser's sampling
 
 
 def run_seed(seed: int, run: int) -> int:

@@ -1,0 +1,3 @@
+from tendon_rl.codesign.command import main
+
+main()

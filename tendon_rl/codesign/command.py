@@ -1,0 +1,220 @@
+"""``python -m tendon_rl.codesign``: the search, its out directory, and the command line.
+
+Writes into ``out``: ``codesign.json`` (the config it holds), after every generation
+``generations/gen-NNNN.csv`` (its evaluations) and then ``state.pkl`` (the optimiser after
+that generation), then ``heldout.csv``, ``results.csv`` (every evaluation, the shared
+columns), ``summary.json``, ``report.md`` and the figures. Every file is written whole or
+not at all, so after Ctrl-C or ``kill -9`` the same command goes on after the last
+completed generation and gives the same ``summary.json`` as an uninterrupted search.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import hydra
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
+from tendon_rl.commands import CONFIG_DIR, resolver_text
+from tendon_rl.config import model_identity
+from tendon_rl.errors import ConfigError, one_line_errors
+from tendon_rl.fields import check, describe
+from tendon_rl.files import write_atomic
+from tendon_rl.report import REQUIRED_COLUMNS, read_results
+
+COLUMNS = list(REQUIRED_COLUMNS)
+MANIFEST = "codesign.json"
+GENERATIONS = "generations"
+STATE = "state.pkl"
+HELDOUT = "heldout.csv"
+TIMING = "timing.json"
+
+
+def resolve(cfg: DictConfig) -> DictConfig:
+    """Check the whole of ``cfg`` (:class:`ConfigError` naming the first field not allowed)."""
+    check(cfg, CodesignConfig)
+    return cfg
+
+
+def identity(cfg: DictConfig) -> dict:
+    """What a search's numbers depend on (not where it goes or how it is shown)."""
+    data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
+    data["model"] = model_identity(data["model"])
+    return data
+
+
+def prepare_out(out: Path, cfg: DictConfig) -> None:
+    """Make ``out`` hold ``cfg``'s search (a new one, or the same one to go on with), or raise
+    :class:`ConfigError` before any work."""
+    manifest = out / MANIFEST
+    if manifest.exists():
+        try:
+            held = json.loads(manifest.read_text()).get("identity", {})
+        except (ValueError, AttributeError) as e:
+            raise ConfigError(f"out={out}: {MANIFEST} is unreadable ({e}); choose another out") from None
+        changed = sorted(k for k in set(held) | set(identity(cfg)) if held.get(k) != identity(cfg).get(k))
+        if changed:
+            raise ConfigError(f"out={out} holds a search of another config (differs in: {', '.join(changed)}); "
+                              "choose another out, or the same config to resume it")
+    elif (out / "results.csv").exists():
+        raise ConfigError(f"out={out} holds a results.csv of something else; choose another out")
+    try:
+        (out / GENERATIONS).mkdir(parents=True, exist_ok=True)
+        probe = out / f".write-test-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ConfigError(f"out={out} is not a writable directory: {e.strerror or e}") from None
+    if not manifest.exists():
+        write_atomic(manifest, json.dumps({"command": "codesign", "identity": identity(cfg),
+                                           "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2))
+
+
+def _load_state(out: Path) -> dict | None:
+    path = out / STATE
+    if not path.exists():
+        return None
+    try:
+        return pickle.loads(path.read_bytes())
+    except Exception as e:  # noqa: BLE001 (any unpickling failure means the same: unusable)
+        raise ConfigError(f"{path} is unreadable ({type(e).__name__}); delete the out to search again") from None
+
+
+def _gen_path(out: Path, g: int) -> Path:
+    return out / GENERATIONS / f"gen-{g:04d}.csv"
+
+
+class Progress:
+    """One line per generation on stderr, in the search's units."""
+
+    def __init__(self, cfg, done: int):
+        self.cfg, self.done, self.start = cfg, done, time.perf_counter()
+        if cfg.progress and done:
+            print(f"codesign: resuming after generation {done}/{cfg.generations} "
+                  f"({done * cfg.popsize} evaluations done)", file=sys.stderr)
+
+    def generation(self, g: int, best: float, best_k: str, physics_s: float, training_s: float) -> None:
+        if not self.cfg.progress:
+            return
+        c = self.cfg
+        elapsed = time.perf_counter() - self.start
+        here = g + 1 - self.done
+        rate = here * c.popsize / elapsed * 60
+        eta = elapsed / here * (c.generations - g - 1)
+        print(f"codesign: generation {g + 1}/{c.generations}, {(g + 1) * c.popsize}/{c.generations * c.popsize} "
+              f"evaluations ({rate:.1f}/min, ETA {eta / 60:.1f} min + held-out): best so far {best:.4f} rad at "
+              f"{best_k}; physics {physics_s:.0f} s, training {training_s:.0f} s", file=sys.stderr)
+
+
+def search(cfg: DictConfig, out: Path) -> list[pd.DataFrame]:
+    """Run (or go on with) the generations; their rows, one table per generation."""
+    from tendon_rl.codesign.evaluation import rows, score, training_seeds
+    from tendon_rl.codesign.report import best_candidate
+    from tendon_rl.codesign.search import make_search, stiffness_of
+
+    state = _load_state(out) or {"generation": -1, "search": make_search(cfg)}
+    parts = [read_results(_gen_path(out, g)) for g in range(state["generation"] + 1)]
+    timing = json.loads((out / TIMING).read_text()) if (out / TIMING).exists() else {}
+    progress = Progress(cfg, state["generation"] + 1)
+    lo, hi = cfg.range
+    for g in range(state["generation"] + 1, cfg.generations):
+        searcher = state["search"]
+        ks = [stiffness_of(x, lo, hi) for x in searcher.ask()]
+        unique = [list(k) for k in dict.fromkeys(map(tuple, ks))]  # equal K, equal numbers: scored once
+        grid = [[float(k)] * 3 for k in cfg.grid] if g == 0 else []  # the grid on generation 0's seeds
+        scores = score(cfg, unique + grid, training_seeds(cfg.seed, g, cfg.runs))
+        objective = dict(zip(map(tuple, unique), scores.objective))
+        searcher.tell([objective[tuple(k)] for k in ks])
+        table = rows("codesign", cfg.objective, unique, scores.part(slice(0, len(unique))), g, list(range(cfg.runs)))
+        if grid:
+            table += rows("codesign_grid", cfg.objective, grid, scores.part(slice(len(unique), None)), g,
+                          list(range(cfg.runs)))
+        write_atomic(_gen_path(out, g), pd.DataFrame(table, columns=COLUMNS).to_csv(index=False))
+        parts.append(read_results(_gen_path(out, g)))  # as a resumed search reads it: one path for both
+        state = {"generation": g, "search": searcher}
+        write_atomic(out / STATE, pickle.dumps(state))
+        timing[str(g)] = {"physics_s": scores.physics_s, "training_s": scores.training_s,
+                          "runs": len(unique + grid) * cfg.runs}
+        write_atomic(out / TIMING, json.dumps(timing, indent=2))
+        best = best_candidate(pd.concat(parts, ignore_index=True))
+        progress.generation(g, best["training_mean"], best["condition"], scores.physics_s, scores.training_s)
+    return parts
+
+
+def heldout(cfg: DictConfig, out: Path, searched: pd.DataFrame) -> pd.DataFrame:
+    """The held-out rows: the best candidate, the grid's best uniform K and K = 0, one batch."""
+    from tendon_rl.codesign.evaluation import heldout_seeds, rows, score
+    from tendon_rl.codesign.report import best_candidate, best_grid
+
+    path = out / HELDOUT
+    if path.exists():
+        return read_results(path)
+    if cfg.progress:
+        print(f"codesign: held-out test, {cfg.heldout_runs} runs", file=sys.stderr)
+    best, grid = best_candidate(searched)["stiffness"], best_grid(searched)["stiffness"]
+    ks = [list(k) for k in dict.fromkeys([tuple(best), (grid,) * 3, (0.0,) * 3])]
+    scores = score(cfg, ks, heldout_seeds(cfg.seed, cfg.heldout_runs))
+    table = rows("codesign_heldout", cfg.objective, ks, scores, 0, list(range(cfg.heldout_runs)))
+    write_atomic(path, pd.DataFrame(table, columns=COLUMNS).to_csv(index=False))
+    return read_results(path)
+
+
+def codesign(cfg: DictConfig) -> dict:
+    """Search, test on held-out seeds and report into ``cfg.out``; returns the summary."""
+    import torch
+
+    from tendon_rl.codesign.report import summarize, write_report
+
+    cfg = resolve(cfg)
+    out = Path(cfg.out)
+    prepare_out(out, cfg)
+    start, threads = time.perf_counter(), torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    try:
+        searched = pd.concat(search(cfg, out), ignore_index=True)
+        results = pd.concat([searched, heldout(cfg, out, searched)], ignore_index=True)
+    finally:
+        torch.set_num_threads(threads)
+    write_atomic(out / "results.csv", results.to_csv(index=False))
+    results = read_results(out / "results.csv")
+    summary = summarize(results, cfg)
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    write_report(out, results, summary, json.loads((out / TIMING).read_text()), cfg)
+    h = summary["heldout"]
+    print(f"codesign: {summary['evaluations']} evaluations in {time.perf_counter() - start:.0f} s; best K = "
+          f"{'/'.join(f'{k:g}' for k in summary['best']['stiffness'])} N/m: held-out {cfg.objective} RMSE "
+          f"{h['best']['mean']:.4f} rad vs grid K={h['grid_best']['stiffness']:g} {h['grid_best']['mean']:.4f}, "
+          f"K=0 {h['k0']['mean']:.4f} -> {out}/summary.json, report.md")
+    return summary
+
+
+def help_text(root: DictConfig) -> str:
+    lines = ["python -m tendon_rl.codesign [OVERRIDE ...]   (--cfg job: the composed config)", "",
+             "Searches the stiffness of the three tendons (T0, T1, T2) with CMA-ES (or Optuna), each candidate "
+             "scored by G2P runs;", "then tests the best, the best uniform K of the grid and K = 0 on held-out "
+             "seeds.", "", "Fields (name=value now, what it is [unit]; what is allowed):"]
+    return "\n".join(lines + describe(CodesignConfig, values=root))
+
+
+OmegaConf.register_new_resolver("tendon_rl.codesign_help", lambda *, _root_: resolver_text(help_text(_root_)),
+                                replace=True)
+
+
+@hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="codesign")
+def _main(cfg: DictConfig) -> None:
+    with one_line_errors("tendon_rl.codesign", "the completed generations are kept, and the same command "
+                         "goes on after them", cfg.out):
+        codesign(cfg)
+
+
+def main() -> None:
+    _main()
+
+

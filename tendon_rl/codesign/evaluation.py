@@ -1,0 +1,118 @@
+"""Scoring candidates: many stiffness vectors x the same runs, as one G2P batch.
+
+A candidate is a stiffness per tendon (T0, T1, T2). All candidates of a call share the
+same run seeds (common random numbers: run r babbles the same activations and gets the
+same p2p target at every K), and all C x R (candidate, run) pairs babble in one batched
+simulation, train as one ensemble and attempt in one batch, Experiment 1's protocol
+(:mod:`tendon_rl.experiments.stiffness_sweep`). A run's numbers do not depend on the
+batch: a candidate scored alone with the same seeds gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tendon_rl import seeding, targets
+from tendon_rl.experiments.common import rmse_rows
+from tendon_rl.seeding import run_seed
+
+# What a run counts as once its simulation diverged: an error of pi rad, above what any
+# attempt that stays in the joints' range can make (hip and knee span 2pi/3 and pi/2).
+DIVERGED_RMSE = math.pi
+# Training seeds are drawn from [2^62, 2^63), held-out seeds are seed * 1e6 + i with
+# seed <= 1e12: the two never coincide.
+TRAINING_SEEDS = (2**62, 2**63)
+
+
+def training_seeds(seed: int, generation: int, runs: int) -> list[int]:
+    """The ``runs`` seeds every candidate of ``generation`` uses (new each generation)."""
+    rng = np.random.default_rng([seed, seeding.CODESIGN, 0, generation])
+    out: list[int] = []
+    while len(out) < runs:  # distinct within the generation (a repeat is a 2^-62 event)
+        s = int(rng.integers(*TRAINING_SEEDS))
+        if s not in out:
+            out.append(s)
+    return out
+
+
+def heldout_seeds(seed: int, runs: int) -> list[int]:
+    """Held-out run i is run i of Experiment 1 with this seed (the same babbling and targets)."""
+    return [run_seed(seed, i) for i in range(runs)]
+
+
+@dataclass
+class Scores:
+    """RMSE ``[C, R, 2]`` (rad; hip, knee; DIVERGED_RMSE where a run diverged), divergence
+    ``[C, R]`` and where the time went."""
+
+    rmse: np.ndarray
+    diverged: np.ndarray
+    physics_s: float  # babbling and the attempt (the simulation, with its collectors)
+    training_s: float  # the ensemble fit of the inverse maps
+
+    @property
+    def objective(self) -> np.ndarray:
+        """Per candidate: the mean RMSE over its runs and both joints, rad (lower is better)."""
+        return self.rmse.mean(axis=(1, 2))
+
+    def part(self, candidates: slice) -> "Scores":
+        """The scores of some of the candidates (the times are the whole batch's)."""
+        return Scores(self.rmse[candidates], self.diverged[candidates], self.physics_s, self.training_s)
+
+
+def task_targets(objective: str, seeds: list[int], g2p_cfg) -> np.ndarray:
+    """The attempt's target ``[N, T, 2]`` (rad) of each run, as Experiment 1 draws it."""
+    n = g2p_cfg.attempt_samples
+    if objective == "cyclical":
+        return np.broadcast_to(targets.cyclical(n), (len(seeds), n, 2))
+    return np.stack([targets.p2p_target(s, n, g2p_cfg.p2p_levels) for s in seeds])
+
+
+def score(cfg, stiffness: list[list[float]], seeds: list[int]) -> Scores:
+    """Every candidate of ``stiffness`` (``[C][3]``, N/m) with every seed, one G2P batch."""
+    from tendon_rl.algos.g2p.core import G2P  # (torch: imported when the work starts)
+
+    C, R = len(stiffness), len(seeds)
+    ks = [list(map(float, stiffness[c])) for c in range(C) for _ in range(R)]
+    run_seeds = [s for _ in range(C) for s in seeds]
+    start = time.perf_counter()
+    g2p = G2P(cfg.g2p, run_seeds, progress=False, **cfg.model)
+    g2p.babble(ks)
+    babbled = time.perf_counter()
+    g2p.fit()
+    fitted = time.perf_counter()
+    attempt = g2p.attempt(task_targets(cfg.objective, run_seeds, cfg.g2p), ks, f"{cfg.objective} attempts")
+    err = g2p.rmse(attempt)
+    done = time.perf_counter()
+    diverged = g2p.diverged | ~np.isfinite(err).all(axis=1)
+    err = np.where(diverged[:, None], DIVERGED_RMSE, err)
+    return Scores(err.reshape(C, R, 2), diverged.reshape(C, R),
+                  physics_s=(babbled - start) + (done - fitted), training_s=fitted - babbled)
+
+
+def condition(k) -> str:
+    """The ``condition`` of a per-tendon stiffness: ``K=k0/k1/k2`` (values %g)."""
+    return "K=" + "/".join(f"{float(v):g}" for v in k)
+
+
+def stiffness_of_condition(text: str) -> list[float]:
+    return [float(v) for v in text.removeprefix("K=").split("/")]
+
+
+def rows(experiment: str, task: str, stiffness: list[list[float]], scores: Scores, step: int,
+         runs: list[int]) -> list[dict]:
+    """Result rows (the shared columns) of scored candidates: per run, the RMSE of each joint
+    and their mean, and a ``diverged`` row where a run diverged. ``stiffness`` is the mean of
+    the tendons' values, ``condition`` names them all."""
+    out = []
+    for c, k in enumerate(stiffness):
+        for r, run in enumerate(runs):
+            base = dict(experiment=experiment, condition=condition(k), stiffness=float(np.mean(k)), run=run)
+            out += rmse_rows(base, task, scores.rmse[c, r], step=step)
+            if scores.diverged[c, r]:
+                out.append(dict(base, task=task, step=step, joint="", metric="diverged", value=1.0))
+    return out

@@ -1,0 +1,94 @@
+"""The search over the three tendons' stiffness: CMA-ES of the ``cma`` package, or an Optuna
+sampler, both through ask/tell. Neither is written here.
+
+Both search the scaled space [0, 1]^3 (x = 0: the range's low end, 1: its high end), so one
+step size suits every range. A searcher pickles whole, its random state included: after
+every generation it is written to the out, and a resumed search goes on from it exactly
+as the uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tendon_rl import seeding
+from tendon_rl.envs.model import TENDONS
+
+PARAMS = tuple(f"x{i}" for i in range(len(TENDONS)))  # the scaled stiffness of T0, T1, T2
+
+
+def stiffness_of(x, low: float, high: float) -> list[float]:
+    """The stiffness (N/m, one per tendon) of a point of the scaled space, to 6 significant
+    digits (0.1 N/m at 10^4): the value its ``K=k0/k1/k2`` condition names is the one simulated."""
+    return [float(f"{low + float(np.clip(v, 0.0, 1.0)) * (high - low):g}") for v in x]
+
+
+class Normal:
+    """cma's normal deviates from a generator of its own. cma's default draws from numpy's
+    global state, which a resumed process would not have; this one pickles with the optimiser."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng([seed, seeding.CODESIGN, 1])
+
+    def __call__(self, lam: int, n: int) -> np.ndarray:
+        return self.rng.standard_normal((lam, n))
+
+
+class CMASearch:
+    """CMA-ES (``cma.CMAEvolutionStrategy``) from the middle of the range, bounded to it."""
+
+    def __init__(self, popsize: int, sigma0: float, seed: int):
+        import cma
+
+        # seed=nan: cma leaves numpy's global state alone (the deviates are Normal's).
+        opts = {"popsize": popsize, "bounds": [0.0, 1.0], "seed": math.nan, "randn": Normal(seed),
+                "verbose": -9, "verb_log": 0, "verb_disp": 0}
+        self.es = cma.CMAEvolutionStrategy([0.5] * len(TENDONS), sigma0, opts)
+        self._asked = None
+
+    def ask(self) -> np.ndarray:
+        """The next generation's candidates ``[popsize, 3]`` in the scaled space."""
+        self._asked = self.es.ask()
+        return np.array(self._asked, dtype=np.float64)
+
+    def tell(self, values) -> None:
+        """The objective of each candidate :meth:`ask` gave, in its order (lower is better)."""
+        self.es.tell(self._asked, [float(v) for v in values])
+        self._asked = None
+
+
+class OptunaSearch:
+    """An Optuna study (in memory, pickled whole) with its CmaEsSampler or TPESampler."""
+
+    def __init__(self, popsize: int, sigma0: float, seed: int, sampler: str):
+        import optuna  # (heavy: imported only for optimizer=optuna)
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        s = int(np.random.default_rng([seed, seeding.CODESIGN, 2]).integers(2**31))
+        if sampler == "cmaes":
+            chosen = optuna.samplers.CmaEsSampler(x0={p: 0.5 for p in PARAMS}, sigma0=sigma0, seed=s,
+                                                  n_startup_trials=0, warn_independent_sampling=False)
+        else:
+            chosen = optuna.samplers.TPESampler(seed=s, multivariate=True, warn_independent_sampling=False)
+        self.popsize = popsize
+        self.study = optuna.create_study(direction="minimize", sampler=chosen)
+        self.space = {p: optuna.distributions.UniformDistribution(0.0, 1.0) for p in PARAMS}
+        self._asked = []
+
+    def ask(self) -> np.ndarray:
+        self._asked = [self.study.ask(self.space) for _ in range(self.popsize)]
+        return np.array([[t.params[p] for p in PARAMS] for t in self._asked], dtype=np.float64)
+
+    def tell(self, values) -> None:
+        for trial, v in zip(self._asked, values, strict=True):
+            self.study.tell(trial, float(v))
+        self._asked = []
+
+
+def make_search(cfg):
+    """The searcher ``cfg.optimizer`` names, seeded from ``cfg.seed``."""
+    if cfg.optimizer == "cma":
+        return CMASearch(cfg.popsize, cfg.sigma0, cfg.seed)
+    return OptunaSearch(cfg.popsize, cfg.sigma0, cfg.seed, cfg.sampler)
