@@ -121,13 +121,16 @@ class TrainConfig:
     out: str = option("runs", "runs go to <out>/<algo>/<run id>; a completed run there is not run again")
     checkpoint_s: float = option(60.0, "time between checkpoints of a resumable algorithm (PPO)", unit="s",
                                  rule=SECONDS)
+    objective: str | None = option(None, "a sweeper's objective: the path of a number in metrics.json (e.g. "
+                                   "rmse_cyclical.mean), which the run returns (hydra/sweeper=optuna minimises "
+                                   "it); null: none")
     model: ModelConfig = field(default_factory=ModelConfig)
     wandb: WandbConfig = field(default_factory=WandbConfig)
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
 
 
 # Fields that say where a run goes or how it is watched, not what it computes.
-NOT_IDENTITY = ("out", "checkpoint_s", "wandb", "hydra")
+NOT_IDENTITY = ("out", "checkpoint_s", "objective", "wandb", "hydra")
 
 
 def validate(cfg: DictConfig) -> None:

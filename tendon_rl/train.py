@@ -156,6 +156,20 @@ def summary(record: dict, run_dir: Path) -> str:
     return f"{', '.join(parts)} -> {run_dir}"
 
 
+def objective_value(record: dict, path: str) -> float:
+    """The number at ``path`` (keys joined by dots) of a run's record: what a sweeper minimises."""
+    value = record
+    for key in path.split("."):
+        if not isinstance(value, dict) or key not in value:
+            names = [k for k, v in record.items() if isinstance(v, (int, float, dict)) and k != "timing"]
+            raise ConfigError(f"objective={path} names no number of this run's metrics.json (it has: "
+                              f"{', '.join(names)}; a dot goes into one, e.g. rmse_p2p.mean)")
+        value = value[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"objective={path} is not a number in this run's metrics.json; got {value!r}")
+    return float(value)
+
+
 def help_text(root: DictConfig) -> str:
     """``--help``: the algorithms, then every field of this config with its documentation."""
     algo = algos.registry.of(root)
@@ -173,7 +187,8 @@ OmegaConf.register_new_resolver("tendon_rl.train_help", lambda *, _root_: resolv
 
 
 @hydra.main(version_base=None, config_path=CONFIG_DIR, config_name="train")
-def _main(cfg: DictConfig) -> None:
+def _main(cfg: DictConfig) -> float | None:
+    """One run; returns its ``objective`` (for a sweeper such as Optuna's), or None."""
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         with one_line_errors("tendon_rl.train", f"{run_dir} has no metrics.json, so the same command runs it "
@@ -182,6 +197,10 @@ def _main(cfg: DictConfig) -> None:
     finally:
         remove_if_empty(run_dir)  # Hydra made it before the config was checked
     print(summary(record, run_dir))
+    if cfg.objective is None:
+        return None
+    with one_line_errors("tendon_rl.train", f"the run is complete in {run_dir}", run_dir):
+        return objective_value(record, cfg.objective)
 
 
 def main() -> None:

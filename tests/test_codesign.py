@@ -1,0 +1,178 @@
+"""``python -m tendon_rl.codesign``: bad input, common random numbers, the summary against
+its own rows, resuming after ``kill -9``, and train's Optuna sweeper."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from scipy import stats
+
+from helpers import ROOT, reproduce_config
+from tendon_rl.codesign.command import codesign
+from tendon_rl.codesign.evaluation import heldout_seeds, score, training_seeds
+from tendon_rl.commands import CONFIG_DIR
+from tendon_rl.errors import ConfigError
+from tendon_rl.report import read_results
+
+TINY = ["g2p.babbling_samples=300", "g2p.babbling_discard=50", "g2p.epochs=1", "g2p.attempt_samples=100",
+        "grid=[0,7000]", "progress=false"]
+SEARCH = ["generations=3", "popsize=3", "runs=2", "heldout_runs=3", *TINY]
+ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled", PYTHONPATH=str(ROOT))
+
+
+def config(*overrides):
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        return compose("codesign", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["popsize=1"], "popsize must be an integer >= 2; got 1"),
+    (["range=[5000,1000]"], "range must have low < high (an empty or inverted range searches nothing); "
+                            "got [5000.0, 1000.0]"),
+    (["range=[3000,3000]"], "range must have low < high"),
+    (["range=[-1,3000]"], "range must start at a stiffness >= 0 (N/m); got [-1.0, 3000.0]"),
+    (["range=[0,1,2]"], "range must be two finite numbers [low, high] (N/m)"),
+    (["objective=walkk"], "objective must be one of p2p, cyclical; got 'walkk'"),
+    (["optimizer=nevergrad"], "optimizer must be one of cma, optuna; got 'nevergrad'"),
+    (["runs=0"], "runs must be an integer >= 1; got 0"),
+    (["heldout_runs=0"], "heldout_runs must be an integer >= 1; got 0"),
+    (["generations=0"], "generations must be an integer >= 1; got 0"),
+    (["sigma0=0"], "sigma0 must be a number in (0, 1]"),
+    (["grid=[]"], "grid must be a non-empty list"),
+    (["seed=-1"], "seed must be an integer in [0, 1e12]; got -1"),
+    (["g2p.epochs=0"], "g2p.epochs must be an integer >= 1; got 0"),
+    (["model.spring=loose"], "model.spring must be one of two_way, tension_only"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, overrides, message):
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError) as e:
+        codesign(config(*TINY, *overrides, f"out={out}"))
+    assert message in str(e.value)
+    assert not out.exists()
+
+
+def test_cli_error_is_one_line(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.codesign", "popsize=1", f"out={tmp_path / 'x'}"],
+                       capture_output=True, text=True, cwd=ROOT, env=ENV, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.strip() == "tendon_rl.codesign: error: popsize must be an integer >= 2; got 1"
+
+
+def test_common_random_numbers_within_a_generation_and_a_candidate_alone_is_the_same():
+    cfg = config(*TINY)
+    seeds = training_seeds(0, 0, 2)
+    ks = [[1000.0, 15000.0, 300.0], [1000.0, 15000.0, 300.0], [20000.0, 0.0, 7000.0]]
+    together = score(cfg, ks, seeds)
+    assert together.rmse.shape == (3, 2, 2) and np.isfinite(together.rmse).all()
+    np.testing.assert_array_equal(together.rmse[0], together.rmse[1])  # equal K, same seeds: same numbers
+    assert not np.array_equal(together.rmse[0], together.rmse[2])
+    assert not np.array_equal(together.rmse[0, 0], together.rmse[0, 1])  # the runs differ
+    alone = score(cfg, [ks[2]], seeds)
+    np.testing.assert_array_equal(alone.rmse[0], together.rmse[2])
+    np.testing.assert_array_equal(together.objective, together.rmse.mean(axis=(1, 2)))
+    # New seeds every generation; none is a held-out seed (seed * 1e6 + i).
+    gens = [training_seeds(0, g, 4) for g in range(3)]
+    assert gens[0] == training_seeds(0, 0, 4) and len({s for g in gens for s in g}) == 12
+    assert not {s for g in gens for s in g} & set(heldout_seeds(0, 100)) and all(s >= 2**62 for s in gens[0])
+
+
+def _grid_and_heldout_are_experiment_1(results, cfg, tmp_path):
+    """The held-out K = 0 runs are Experiment 1's runs with this seed, number for number."""
+    from tendon_rl.experiments import stiffness_sweep
+
+    sweep = reproduce_config("runs=3", "stiffness=[0]", f"out={tmp_path / 'sweep'}",
+                             *[o for o in TINY if o.startswith(("g2p.", "progress"))])
+    theirs = [r for r in stiffness_sweep.run(sweep, range(3)) if r["task"] == cfg.objective]
+    ours = results[(results.experiment == "codesign_heldout") & (results.condition == "K=0/0/0")]
+    assert len(ours) == len(theirs) == 9
+    for r in theirs:
+        mine = ours[(ours.run == r["run"]) & (ours.joint == r["joint"])].value
+        assert mine.item() == r["value"]
+
+
+def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_path):
+    killed, whole = tmp_path / "killed", tmp_path / "whole"
+    cmd = [sys.executable, "-m", "tendon_rl.codesign", *SEARCH, f"out={killed}"]
+    p = subprocess.Popen(cmd, cwd=ROOT, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    timing = killed / "timing.json"
+    deadline = time.monotonic() + 240
+    while p.poll() is None and time.monotonic() < deadline:
+        if timing.exists() and "1" in json.loads(timing.read_text()):  # generation 1 is complete
+            os.kill(p.pid, signal.SIGKILL)
+            break
+        time.sleep(0.01)
+    p.wait(timeout=60)
+    assert p.returncode == -signal.SIGKILL and not (killed / "summary.json").exists()
+    summary = codesign(config(*SEARCH, f"out={killed}"))  # the same command, resumed
+    codesign(config(*SEARCH, f"out={whole}"))
+    assert (killed / "summary.json").read_bytes() == (whole / "summary.json").read_bytes()
+    assert (killed / "results.csv").read_bytes() == (whole / "results.csv").read_bytes()
+
+    # The summary's shape, and each number from results.csv's rows.
+    cfg = config(*SEARCH)
+    assert set(summary) >= {"best", "heldout", "evaluations"} and summary["evaluations"] == 9
+    assert len(summary["best"]["stiffness"]) == 3 and set(summary["heldout"]) >= {"best", "grid_best", "k0"}
+    assert summary == json.loads((whole / "summary.json").read_text())
+    df = read_results(whole / "results.csv")
+    search = df[(df.experiment == "codesign") & (df.joint == "mean") & (df.metric == "rmse")]
+    assert len(search) == 3 * 3 * 2 and sorted(set(search.step)) == [0, 1, 2]
+    objective = search.groupby(["step", "condition"]).value.mean()
+    best = "K=" + "/".join(f"{k:g}" for k in summary["best"]["stiffness"])
+    assert objective.min() == objective[(summary["best"]["generation"], best)]
+    grid = df[(df.experiment == "codesign_grid") & (df.joint == "mean")].groupby("stiffness").value.mean()
+    assert summary["heldout"]["grid_best"]["stiffness"] == grid.idxmin() and set(grid.index) == {0.0, 7000.0}
+    held = df[(df.experiment == "codesign_heldout") & (df.joint == "mean")]
+    k = summary["heldout"]["grid_best"]["stiffness"]
+    values = [held[held.condition == c].sort_values("run").value.to_numpy()
+              for c in (best, f"K={k:g}/{k:g}/{k:g}", "K=0/0/0")]
+    assert all(len(v) == 3 for v in values)
+    ref = stats.bootstrap(values, lambda a, b, c, axis=-1: np.stack([a.mean(axis), b.mean(axis), c.mean(axis)]),
+                          paired=True, vectorized=True, n_resamples=2000, method="percentile",
+                          rng=np.random.default_rng(0)).confidence_interval
+    for i, name in enumerate(("best", "grid_best", "k0")):
+        assert summary["heldout"][name]["mean"] == pytest.approx(values[i].mean(), rel=1e-12)
+        assert summary["heldout"][name]["ci"] == pytest.approx([ref.low[i], ref.high[i]], rel=1e-12)
+    diff = stats.bootstrap((values[0] - values[2],), np.mean, n_resamples=2000, method="percentile",
+                           rng=np.random.default_rng(0)).confidence_interval
+    assert summary["heldout"]["best_minus_k0"]["ci"] == pytest.approx([diff.low, diff.high], rel=1e-12)
+    for name in ("report.md", "best_so_far.png", "candidates.png", "heldout.png"):
+        assert (whole / name).stat().st_size > 0
+    _grid_and_heldout_are_experiment_1(df, cfg, tmp_path)
+
+    # Another config in the same out is refused, naming what differs.
+    with pytest.raises(ConfigError, match=r"holds a search of another config \(differs in: popsize\)"):
+        codesign(config(*SEARCH, "popsize=4", f"out={whole}"))
+
+
+def test_optuna_optimizer_gives_the_same_outputs(tmp_path):
+    out = tmp_path / "optuna"
+    summary = codesign(config("optimizer=optuna", "sampler=tpe", "generations=2", "popsize=2", "runs=1",
+                              "heldout_runs=2", *TINY, f"out={out}"))
+    assert summary["optimizer"] == "optuna-tpe" and summary["evaluations"] == 4
+    df = read_results(out / "results.csv")
+    assert len(df[(df.experiment == "codesign") & (df.joint == "mean")]) == 4
+
+
+def test_train_sweeps_any_field_with_the_optuna_sweeper(tmp_path):
+    out = tmp_path / "study"
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.train", "-m", "hydra/sweeper=optuna",
+                        "hydra/launcher=basic", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.seed=0",
+                        "algo=g2p", "stiffness=interval(0,20000)", "objective=rmse_p2p.mean",
+                        "algo.babbling_samples=300", "algo.babbling_discard=50", "algo.epochs=1",
+                        "algo.attempt_samples=100", f"out={out}"],
+                       capture_output=True, text=True, cwd=ROOT, env=ENV, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    runs = [json.loads(m.read_text()) for m in sorted((out / "g2p").glob("*/metrics.json"))]
+    assert len(runs) == 2 and len({r["stiffness"] for r in runs}) == 2
+    assert all(0 <= r["stiffness"] <= 20000 for r in runs)
+    study = yaml.safe_load((out / "optimization_results.yaml").read_text())
+    best = min(runs, key=lambda r: r["rmse_p2p"]["mean"])
+    assert study["best_value"] == best["rmse_p2p"]["mean"]
+    assert study["best_params"]["stiffness"] == best["stiffness"]
