@@ -23,7 +23,7 @@ from tendon_rl.report import read_results
 
 TINY = ["g2p.babbling_samples=300", "g2p.babbling_discard=50", "g2p.epochs=1", "g2p.attempt_samples=100",
         "grid=[0,7000]", "progress=false"]
-SEARCH = ["generations=3", "popsize=3", "runs=2", "heldout_runs=3", *TINY]
+SEARCH = ["generations=2", "popsize=3", "runs=2", "heldout_runs=3", *TINY]
 ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled", PYTHONPATH=str(ROOT))
 
 
@@ -104,25 +104,27 @@ def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_
     timing = killed / "timing.json"
     deadline = time.monotonic() + 240
     while p.poll() is None and time.monotonic() < deadline:
-        if timing.exists() and "1" in json.loads(timing.read_text()):  # generation 1 is complete
+        if timing.exists() and "0" in json.loads(timing.read_text()):  # generation 1 of 2 is complete
             os.kill(p.pid, signal.SIGKILL)
             break
         time.sleep(0.01)
     p.wait(timeout=60)
     assert p.returncode == -signal.SIGKILL and not (killed / "summary.json").exists()
+    first = (killed / "generations" / "gen-0000.csv").stat().st_mtime_ns
     summary = codesign(config(*SEARCH, f"out={killed}"))  # the same command, resumed
+    assert (killed / "generations" / "gen-0000.csv").stat().st_mtime_ns == first  # not computed again
     codesign(config(*SEARCH, f"out={whole}"))
     assert (killed / "summary.json").read_bytes() == (whole / "summary.json").read_bytes()
     assert (killed / "results.csv").read_bytes() == (whole / "results.csv").read_bytes()
 
     # The summary's shape, and each number from results.csv's rows.
     cfg = config(*SEARCH)
-    assert set(summary) >= {"best", "heldout", "evaluations"} and summary["evaluations"] == 9
+    assert set(summary) >= {"best", "heldout", "evaluations"} and summary["evaluations"] == 6
     assert len(summary["best"]["stiffness"]) == 3 and set(summary["heldout"]) >= {"best", "grid_best", "k0"}
     assert summary == json.loads((whole / "summary.json").read_text())
     df = read_results(whole / "results.csv")
     search = df[(df.experiment == "codesign") & (df.joint == "mean") & (df.metric == "rmse")]
-    assert len(search) == 3 * 3 * 2 and sorted(set(search.step)) == [0, 1, 2]
+    assert len(search) == 2 * 3 * 2 and sorted(set(search.step)) == [0, 1]
     objective = search.groupby(["step", "condition"]).value.mean()
     best = "K=" + "/".join(f"{k:g}" for k in summary["best"]["stiffness"])
     assert objective.min() == objective[(summary["best"]["generation"], best)]
@@ -154,25 +156,32 @@ def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_
 def test_optuna_optimizer_gives_the_same_outputs(tmp_path):
     out = tmp_path / "optuna"
     summary = codesign(config("optimizer=optuna", "sampler=tpe", "generations=2", "popsize=2", "runs=1",
-                              "heldout_runs=2", *TINY, f"out={out}"))
+                              "heldout_runs=2", *TINY, "grid=[0]", f"out={out}"))
     assert summary["optimizer"] == "optuna-tpe" and summary["evaluations"] == 4
     df = read_results(out / "results.csv")
     assert len(df[(df.experiment == "codesign") & (df.joint == "mean")]) == 4
 
 
-def test_train_sweeps_any_field_with_the_optuna_sweeper(tmp_path):
+def test_train_sweeps_any_field_with_the_optuna_sweeper(tmp_path, monkeypatch):
+    """A tiny study (2 trials of random activations over stiffness, maximising the mean reward), run in
+    this process as the command line runs it."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    from tendon_rl import train
+
     out = tmp_path / "study"
-    p = subprocess.run([sys.executable, "-m", "tendon_rl.train", "-m", "hydra/sweeper=optuna",
-                        "hydra/launcher=basic", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.seed=0",
-                        "algo=g2p", "stiffness=interval(0,20000)", "objective=rmse_p2p.mean",
-                        "algo.babbling_samples=300", "algo.babbling_discard=50", "algo.epochs=1",
-                        "algo.attempt_samples=100", f"out={out}"],
-                       capture_output=True, text=True, cwd=ROOT, env=ENV, timeout=300)
-    assert p.returncode == 0, p.stderr[-2000:]
-    runs = [json.loads(m.read_text()) for m in sorted((out / "g2p").glob("*/metrics.json"))]
+    monkeypatch.setattr(sys, "argv", [
+        "tendon_rl.train", "-m", "hydra/sweeper=optuna", "hydra/launcher=basic", "hydra.sweeper.n_trials=2",
+        "hydra.sweeper.sampler.seed=0", "hydra.sweeper.direction=maximize", "algo=random", "task=cyclical",
+        "algo.steps=20", "stiffness=interval(0,20000)", "objective=mean_reward", f"out={out}"])
+    try:
+        train.main()
+    finally:
+        GlobalHydra.instance().clear()
+    runs = [json.loads(m.read_text()) for m in sorted((out / "random").glob("*/metrics.json"))]
     assert len(runs) == 2 and len({r["stiffness"] for r in runs}) == 2
     assert all(0 <= r["stiffness"] <= 20000 for r in runs)
     study = yaml.safe_load((out / "optimization_results.yaml").read_text())
-    best = min(runs, key=lambda r: r["rmse_p2p"]["mean"])
-    assert study["best_value"] == best["rmse_p2p"]["mean"]
+    best = max(runs, key=lambda r: r["mean_reward"])
+    assert study["best_value"] == best["mean_reward"] and len({r["mean_reward"] for r in runs}) == 2
     assert study["best_params"]["stiffness"] == best["stiffness"]

@@ -36,6 +36,15 @@ def test_an_import_up_the_layers_or_round_a_cycle_breaks_a_contract(tmp_path):
     assert p.returncode == 1
     assert "commands -> experiments -> algorithms -> envs -> base utilities BROKEN" in p.stdout
     assert "tendon_rl.envs.model -> tendon_rl.algos.registry" in p.stdout
+    # codesign is a command: the layers below it may not use it.
+    sweep = tmp_path / "tendon_rl" / "experiments" / "stiffness_sweep.py"
+    model.write_text(text)
+    sweep_text = sweep.read_text()
+    sweep.write_text(sweep_text + "\n\ndef _later():\n    from tendon_rl.codesign import search  # noqa: F401\n")
+    p = lint(tmp_path)
+    assert p.returncode == 1
+    assert "tendon_rl.experiments.stiffness_sweep -> tendon_rl.codesign.search" in p.stdout
+    sweep.write_text(sweep_text)
     report = tmp_path / "tendon_rl" / "report.py"
     report = report if report.exists() else report.with_suffix("") / "__init__.py"  # a module or a package
     model.write_text(text)

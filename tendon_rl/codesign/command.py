@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 import hydra
-import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
@@ -27,9 +26,9 @@ from tendon_rl.config import model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
-from tendon_rl.report import REQUIRED_COLUMNS, read_results
 
-COLUMNS = list(REQUIRED_COLUMNS)
+# pandas, the report (scipy, rliable) and torch are imported once the config is checked, in the
+# functions that use them: a bad value is refused in about a second.
 MANIFEST = "codesign.json"
 GENERATIONS = "generations"
 STATE = "state.pkl"
@@ -113,11 +112,14 @@ class Progress:
               f"{best_k}; physics {physics_s:.0f} s, training {training_s:.0f} s", file=sys.stderr)
 
 
-def search(cfg: DictConfig, out: Path) -> list[pd.DataFrame]:
+def search(cfg: DictConfig, out: Path) -> list:
     """Run (or go on with) the generations; their rows, one table per generation."""
+    import pandas as pd
+
     from tendon_rl.codesign.evaluation import rows, score, training_seeds
     from tendon_rl.codesign.report import best_candidate
     from tendon_rl.codesign.search import make_search, stiffness_of
+    from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
 
     state = _load_state(out) or {"generation": -1, "search": make_search(cfg)}
     parts = [read_results(_gen_path(out, g)) for g in range(state["generation"] + 1)]
@@ -136,7 +138,7 @@ def search(cfg: DictConfig, out: Path) -> list[pd.DataFrame]:
         if grid:
             table += rows("codesign_grid", cfg.objective, grid, scores.part(slice(len(unique), None)), g,
                           list(range(cfg.runs)))
-        write_atomic(_gen_path(out, g), pd.DataFrame(table, columns=COLUMNS).to_csv(index=False))
+        write_atomic(_gen_path(out, g), pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
         parts.append(read_results(_gen_path(out, g)))  # as a resumed search reads it: one path for both
         state = {"generation": g, "search": searcher}
         write_atomic(out / STATE, pickle.dumps(state))
@@ -148,10 +150,13 @@ def search(cfg: DictConfig, out: Path) -> list[pd.DataFrame]:
     return parts
 
 
-def heldout(cfg: DictConfig, out: Path, searched: pd.DataFrame) -> pd.DataFrame:
+def heldout(cfg: DictConfig, out: Path, searched):
     """The held-out rows: the best candidate, the grid's best uniform K and K = 0, one batch."""
+    import pandas as pd
+
     from tendon_rl.codesign.evaluation import heldout_seeds, rows, score
     from tendon_rl.codesign.report import best_candidate, best_grid
+    from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
 
     path = out / HELDOUT
     if path.exists():
@@ -162,19 +167,21 @@ def heldout(cfg: DictConfig, out: Path, searched: pd.DataFrame) -> pd.DataFrame:
     ks = [list(k) for k in dict.fromkeys([tuple(best), (grid,) * 3, (0.0,) * 3])]
     scores = score(cfg, ks, heldout_seeds(cfg.seed, cfg.heldout_runs))
     table = rows("codesign_heldout", cfg.objective, ks, scores, 0, list(range(cfg.heldout_runs)))
-    write_atomic(path, pd.DataFrame(table, columns=COLUMNS).to_csv(index=False))
+    write_atomic(path, pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
     return read_results(path)
 
 
 def codesign(cfg: DictConfig) -> dict:
     """Search, test on held-out seeds and report into ``cfg.out``; returns the summary."""
-    import torch
-
-    from tendon_rl.codesign.report import summarize, write_report
-
     cfg = resolve(cfg)
     out = Path(cfg.out)
     prepare_out(out, cfg)
+    import pandas as pd
+    import torch
+
+    from tendon_rl.codesign.report import summarize, write_report
+    from tendon_rl.report.schema import read_results
+
     start, threads = time.perf_counter(), torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
     try:
