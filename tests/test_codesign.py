@@ -16,7 +16,7 @@ from scipy import stats
 
 from helpers import ROOT, reproduce_config
 from tendon_rl.codesign.command import codesign
-from tendon_rl.codesign.evaluation import heldout_seeds, score, training_seeds
+from tendon_rl.codesign.evaluation import heldout_seeds, score, training_seeds, walk_objective
 from tendon_rl.commands import CONFIG_DIR
 from tendon_rl.errors import ConfigError
 from tendon_rl.report import read_results
@@ -39,7 +39,7 @@ def config(*overrides):
     (["range=[3000,3000]"], "range must have low < high"),
     (["range=[-1,3000]"], "range must start at a stiffness >= 0 (N/m); got [-1.0, 3000.0]"),
     (["range=[0,1,2]"], "range must be two finite numbers [low, high] (N/m)"),
-    (["objective=walkk"], "objective must be one of p2p, cyclical; got 'walkk'"),
+    (["objective=walkk"], "objective must be one of p2p, cyclical, walk; got 'walkk'"),
     (["optimizer=nevergrad"], "optimizer must be one of cma, optuna; got 'nevergrad'"),
     (["runs=0"], "runs must be an integer >= 1; got 0"),
     (["heldout_runs=0"], "heldout_runs must be an integer >= 1; got 0"),
@@ -160,6 +160,24 @@ def test_optuna_optimizer_gives_the_same_outputs(tmp_path):
     assert summary["optimizer"] == "optuna-tpe" and summary["evaluations"] == 4
     df = read_results(out / "results.csv")
     assert len(df[(df.experiment == "codesign") & (df.joint == "mean")]) == 4
+
+
+def test_walk_scores_the_success_rate_then_the_distance(tmp_path):
+    # Lexicographic: a higher rate wins whatever the distances; at equal rates, the longer walk.
+    f = walk_objective(np.array([0.5, 0.75, 0.75, 1.0]), np.array([1e6, -3.0, 2.0, -1e6]), 4)
+    assert list(np.argsort(f)) == [3, 2, 1, 0]
+    out = tmp_path / "walk"
+    summary = codesign(config("objective=walk", "generations=1", "popsize=2", "runs=2", "heldout_runs=2", *TINY,
+                              "grid=[0]", "walk_search.max_exploration=3", "walk_search.exploitation=1",
+                              "walk_search.steps=2", "walk_search.threshold=0.05", f"out={out}"))
+    df = read_results(out / "results.csv")
+    runs = df[df.experiment == "codesign"].pivot_table(index="condition", columns="metric", values="value")
+    assert set(df[df.experiment == "codesign"].metric) <= {"success", "distance", "diverged"} and len(runs) == 2
+    assert set(runs.success) <= {0.0, 0.5, 1.0}
+    best = runs.sort_values(["success", "distance"], ascending=False).index[0]
+    assert best == "K=" + "/".join(f"{k:g}" for k in summary["best"]["stiffness"])
+    held = df[(df.experiment == "codesign_heldout") & (df.metric == "success") & (df.condition == best)]
+    assert summary["heldout"]["best"]["mean"] == held.value.mean() and "distance" in summary["heldout"]["k0"]
 
 
 def test_train_sweeps_any_field_with_the_optuna_sweeper(tmp_path, monkeypatch):

@@ -46,6 +46,8 @@ def identity(cfg: DictConfig) -> dict:
     """What a search's numbers depend on (not where it goes or how it is shown)."""
     data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
     data["model"] = model_identity(data["model"])
+    if data["objective"] != "walk":
+        del data["walk_search"]  # (unused in the air)
     return data
 
 
@@ -103,12 +105,13 @@ class Progress:
         if not self.cfg.progress:
             return
         c = self.cfg
+        unit = "" if c.objective == "walk" else " rad"
         elapsed = time.perf_counter() - self.start
         here = g + 1 - self.done
         rate = here * c.popsize / elapsed * 60
         eta = elapsed / here * (c.generations - g - 1)
         print(f"codesign: generation {g + 1}/{c.generations}, {(g + 1) * c.popsize}/{c.generations * c.popsize} "
-              f"evaluations ({rate:.1f}/min, ETA {eta / 60:.1f} min + held-out): best so far {best:.4f} rad at "
+              f"evaluations ({rate:.1f}/min, ETA {eta / 60:.1f} min + held-out): best so far {best:.4f}{unit} at "
               f"{best_k}; physics {physics_s:.0f} s, training {training_s:.0f} s", file=sys.stderr)
 
 
@@ -168,6 +171,10 @@ def heldout(cfg: DictConfig, out: Path, searched):
     scores = score(cfg, ks, heldout_seeds(cfg.seed, cfg.heldout_runs))
     table = rows("codesign_heldout", cfg.objective, ks, scores, 0, list(range(cfg.heldout_runs)))
     write_atomic(path, pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
+    timing = json.loads((out / TIMING).read_text())
+    timing["heldout"] = {"physics_s": scores.physics_s, "training_s": scores.training_s,
+                         "runs": len(ks) * cfg.heldout_runs}
+    write_atomic(out / TIMING, json.dumps(timing, indent=2))
     return read_results(path)
 
 
@@ -195,9 +202,10 @@ def codesign(cfg: DictConfig) -> dict:
     write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     write_report(out, results, summary, json.loads((out / TIMING).read_text()), cfg)
     h = summary["heldout"]
+    what = "walk success rate" if cfg.objective == "walk" else f"{cfg.objective} RMSE (rad)"
     print(f"codesign: {summary['evaluations']} evaluations in {time.perf_counter() - start:.0f} s; best K = "
-          f"{'/'.join(f'{k:g}' for k in summary['best']['stiffness'])} N/m: held-out {cfg.objective} RMSE "
-          f"{h['best']['mean']:.4f} rad vs grid K={h['grid_best']['stiffness']:g} {h['grid_best']['mean']:.4f}, "
+          f"{'/'.join(f'{k:g}' for k in summary['best']['stiffness'])} N/m: held-out {what} "
+          f"{h['best']['mean']:.4f} vs grid K={h['grid_best']['stiffness']:g} {h['grid_best']['mean']:.4f}, "
           f"K=0 {h['k0']['mean']:.4f} -> {out}/summary.json, report.md")
     return summary
 

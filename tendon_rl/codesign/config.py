@@ -10,14 +10,15 @@ from dataclasses import dataclass, field
 
 from hydra.core.config_store import ConfigStore
 
-from tendon_rl.algos.configs import G2PConfig
+from tendon_rl.algos.configs import G2PConfig, WalkSearchConfig
 from tendon_rl.config import ModelConfig
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS
 from tendon_rl.fields import Rule, integer, number, one_of, option
 
 # What a candidate is scored on: G2P in the air, Experiment 1's protocol (babble, fit the map,
-# one attempt), the mean RMSE over the runs and both joints; lower is better.
-OBJECTIVES = ("p2p", "cyclical")
+# one attempt), the mean RMSE over the runs and both joints, lower is better; or G2P's walk
+# search (Experiment 3's protocol): the success rate, then the distance walked.
+OBJECTIVES = ("p2p", "cyclical", "walk")
 OPTIMIZERS = ("cma", "optuna")
 SAMPLERS = ("cmaes", "tpe")
 
@@ -58,7 +59,8 @@ class CodesignConfig:
     on held-out seeds."""
 
     objective: str = option("p2p", "what a candidate is scored on: the mean RMSE (both joints, all runs) of "
-                            "G2P's p2p or cyclical attempt, lower is better", rule=one_of(*OBJECTIVES))
+                            "G2P's p2p or cyclical attempt, lower is better; walk: G2P's walk search, the "
+                            "success rate, then the distance", rule=one_of(*OBJECTIVES))
     optimizer: str = option("cma", "cma: CMA-ES of the cma package; optuna: an Optuna sampler (see sampler)",
                             rule=one_of(*OPTIMIZERS))
     sampler: str = option("cmaes", "optimizer=optuna only: its CmaEsSampler or TPESampler", rule=one_of(*SAMPLERS))
@@ -80,6 +82,7 @@ class CodesignConfig:
                           "on a busy machine); no effect on the numbers", rule=integer(1))
     progress: bool = option(True, "progress lines on stderr")
     g2p: G2PConfig = field(default_factory=G2PConfig)
+    walk_search: WalkSearchConfig = field(default_factory=WalkSearchConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
 
     CHECKS = (_range_rule, _grid_rule)

@@ -44,24 +44,41 @@ def heldout_seeds(seed: int, runs: int) -> list[int]:
     return [run_seed(seed, i) for i in range(runs)]
 
 
+def walk_objective(rate, distance, runs: int):
+    """The walk objective of a candidate's success ``rate`` and mean ``distance`` (m) over its
+    ``runs``: the rate first, then the distance, as one number to minimise,
+    -(rate + (1/2 + arctan(distance) / pi) / runs). The distance term is below 1/runs, the
+    step between two success rates, so it orders only candidates of equal rate."""
+    return -(rate + (0.5 + np.arctan(distance) / np.pi) / runs)
+
+
 @dataclass
 class Scores:
-    """RMSE ``[C, R, 2]`` (rad; hip, knee; DIVERGED_RMSE where a run diverged), divergence
-    ``[C, R]`` and where the time went."""
+    """Per candidate and run ``[C, R, ...]``: the RMSE (rad; hip, knee; DIVERGED_RMSE where a
+    run diverged) in the air, or walk ``success`` and ``distance`` (m); divergence ``[C, R]``;
+    and where the time went."""
 
-    rmse: np.ndarray
+    rmse: np.ndarray | None
     diverged: np.ndarray
-    physics_s: float  # babbling and the attempt (the simulation, with its collectors)
+    physics_s: float  # babbling and the attempts (the simulation, with its collectors)
     training_s: float  # the ensemble fit of the inverse maps
+    success: np.ndarray | None = None
+    distance: np.ndarray | None = None
 
     @property
     def objective(self) -> np.ndarray:
-        """Per candidate: the mean RMSE over its runs and both joints, rad (lower is better)."""
+        """Per candidate, lower is better: the mean RMSE over its runs and both joints (rad), or
+        :func:`walk_objective`."""
+        if self.rmse is None:
+            return walk_objective(self.success.mean(-1), self.distance.mean(-1), self.success.shape[-1])
         return self.rmse.mean(axis=(1, 2))
 
     def part(self, candidates: slice) -> "Scores":
         """The scores of some of the candidates (the times are the whole batch's)."""
-        return Scores(self.rmse[candidates], self.diverged[candidates], self.physics_s, self.training_s)
+        def cut(a):
+            return None if a is None else a[candidates]
+        return Scores(cut(self.rmse), self.diverged[candidates], self.physics_s, self.training_s,
+                      cut(self.success), cut(self.distance))
 
 
 def task_targets(objective: str, seeds: list[int], g2p_cfg) -> np.ndarray:
@@ -85,6 +102,14 @@ def score(cfg, stiffness: list[list[float]], seeds: list[int]) -> Scores:
     babbled = time.perf_counter()
     g2p.fit()
     fitted = time.perf_counter()
+    if cfg.objective == "walk":
+        from tendon_rl.algos.g2p.locomotion import search
+
+        found = search(g2p, ks, cfg.walk_search)
+        done = time.perf_counter()
+        return Scores(None, g2p.diverged.reshape(C, R), (babbled - start) + (done - fitted), fitted - babbled,
+                      success=found["success"].astype(float).reshape(C, R),
+                      distance=np.where(g2p.diverged, 0.0, found["reward"]).reshape(C, R))
     attempt = g2p.attempt(task_targets(cfg.objective, run_seeds, cfg.g2p), ks, f"{cfg.objective} attempts")
     err = g2p.rmse(attempt)
     done = time.perf_counter()
@@ -106,13 +131,17 @@ def stiffness_of_condition(text: str) -> list[float]:
 def rows(experiment: str, task: str, stiffness: list[list[float]], scores: Scores, step: int,
          runs: list[int]) -> list[dict]:
     """Result rows (the shared columns) of scored candidates: per run, the RMSE of each joint
-    and their mean, and a ``diverged`` row where a run diverged. ``stiffness`` is the mean of
+    and their mean (or walk ``success`` and ``distance``), and a ``diverged`` row where a run diverged. ``stiffness`` is the mean of
     the tendons' values, ``condition`` names them all."""
     out = []
     for c, k in enumerate(stiffness):
         for r, run in enumerate(runs):
             base = dict(experiment=experiment, condition=condition(k), stiffness=float(np.mean(k)), run=run)
-            out += rmse_rows(base, task, scores.rmse[c, r], step=step)
+            if scores.rmse is None:
+                out += [dict(base, task=task, step=step, joint="", metric=m, value=float(v[c, r]))
+                        for m, v in (("success", scores.success), ("distance", scores.distance))]
+            else:
+                out += rmse_rows(base, task, scores.rmse[c, r], step=step)
             if scores.diverged[c, r]:
                 out.append(dict(base, task=task, step=step, joint="", metric="diverged", value=1.0))
     return out

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from tendon_rl.codesign.evaluation import DIVERGED_RMSE, condition, stiffness_of_condition
+from tendon_rl.codesign.evaluation import DIVERGED_RMSE, condition, stiffness_of_condition, walk_objective
 from tendon_rl.files import write_atomic
 from tendon_rl.report.fmt import md_table, num
 from tendon_rl.report.plots import pyplot, save_fig
@@ -24,11 +24,24 @@ SEARCH, GRID, HELDOUT = "codesign", "codesign_grid", "codesign_heldout"
 FIGURES = ("best_so_far.png", "candidates.png", "heldout.png")
 
 
+def _per_run(results: pd.DataFrame, experiment: str, metric: str) -> pd.DataFrame:
+    r = results[(results.experiment == experiment) & (results.metric == metric)]
+    return r[r.joint == "mean"] if metric == "rmse" else r
+
+
 def objective_table(results: pd.DataFrame, experiment: str) -> pd.DataFrame:
-    """Per evaluated (generation, candidate), in the order evaluated: its mean RMSE over runs
-    and both joints (``objective``, rad), its runs and its stiffness ``k0, k1, k2``."""
-    r = results[(results.experiment == experiment) & (results.metric == "rmse") & (results.joint == "mean")]
-    t = r.groupby(["step", "condition"], sort=False)["value"].agg(objective="mean", runs="size").reset_index()
+    """Per evaluated (generation, candidate), in the order evaluated: its ``objective`` (the mean
+    RMSE over runs and both joints, rad; or the walk objective), its runs and its stiffness
+    ``k0, k1, k2``."""
+    keys = ["step", "condition"]
+    if (results.metric == "success").any():
+        rate = _per_run(results, experiment, "success").groupby(keys, sort=False)["value"]
+        distance = _per_run(results, experiment, "distance").groupby(keys, sort=False)["value"].mean()
+        t = rate.agg(rate="mean", runs="size").join(distance.rename("distance")).reset_index()
+        t["objective"] = walk_objective(t.rate.to_numpy(), t.distance.to_numpy(), t.runs.to_numpy())
+    else:
+        r = _per_run(results, experiment, "rmse")
+        t = r.groupby(keys, sort=False)["value"].agg(objective="mean", runs="size").reset_index()
     ks = np.array([stiffness_of_condition(c) for c in t.condition]).reshape(len(t), 3)
     return t.assign(k0=ks[:, 0], k1=ks[:, 1], k2=ks[:, 2])
 
@@ -48,11 +61,17 @@ def best_grid(results: pd.DataFrame) -> dict:
     return {"stiffness": float(b.k0), "training_mean": float(b.objective), "condition": str(b.condition)}
 
 
-def heldout_values(results: pd.DataFrame, stiffness) -> np.ndarray:
-    """The held-out runs' mean RMSE (both joints) of one stiffness vector, in run order."""
-    r = results[(results.experiment == HELDOUT) & (results.metric == "rmse") & (results.joint == "mean")
-                & (results.condition == condition(stiffness))]
-    return r.sort_values("run")["value"].to_numpy(float)
+def heldout_values(results: pd.DataFrame, stiffness, metric: str = "rmse") -> np.ndarray:
+    """The held-out runs' ``metric`` (rmse: the mean of both joints) of one stiffness vector, in run order."""
+    r = _per_run(results, HELDOUT, metric)
+    return r[r.condition == condition(stiffness)].sort_values("run")["value"].to_numpy(float)
+
+
+def measures(cfg) -> dict:
+    """What the held-out test reports, by objective: its metric and how it is written."""
+    if cfg.objective == "walk":
+        return {"success": "success rate", "distance": "distance walked (m)"}
+    return {"rmse": "mean RMSE (rad)"}
 
 
 def _mean_ci(values: np.ndarray) -> dict:
@@ -70,15 +89,22 @@ def summarize(results: pd.DataFrame, cfg) -> dict:
     bootstrap CI over the held-out runs. All three intervals draw the same resamples of the
     runs (one seed, equal sizes), so they are paired, as are the differences' intervals."""
     best, grid = best_candidate(results), best_grid(results)
-    values = {"best": heldout_values(results, best["stiffness"]),
-              "grid_best": heldout_values(results, [grid["stiffness"]] * 3),
-              "k0": heldout_values(results, [0.0] * 3)}
+    ks = {"best": best["stiffness"], "grid_best": [grid["stiffness"]] * 3, "k0": [0.0] * 3}
+    metric, *more = measures(cfg)
+    values = {name: heldout_values(results, k, metric) for name, k in ks.items()}
     h = {name: _mean_ci(v) for name, v in values.items()}
+    for m in more:  # walk: the distance too
+        other = {name: heldout_values(results, k, m) for name, k in ks.items()}
+        for name, v in other.items():
+            h[name][m] = _mean_ci(v)
+        h[f"best_minus_grid_best_{m}"] = _diff(other["best"], other["grid_best"])
+        h[f"best_minus_k0_{m}"] = _diff(other["best"], other["k0"])
     h["grid_best"] = {"stiffness": grid["stiffness"], **h["grid_best"]}
     grid_table = objective_table(results, GRID)
     return {
-        "objective": cfg.objective, "optimizer": cfg.optimizer if cfg.optimizer == "cma" else f"optuna-{cfg.sampler}",
-        "unit": "rad: RMSE of the attempt, mean over runs and both joints (lower is better)",
+        "objective": cfg.objective, "optimizer": "cma" if cfg.optimizer == "cma" else f"optuna-{cfg.sampler}",
+        "unit": ("success rate of the walk search (higher is better; distance in m)" if cfg.objective == "walk"
+                 else "rad: RMSE of the attempt, mean over runs and both joints (lower is better)"),
         "best": {k: best[k] for k in ("stiffness", "generation", "training_mean")},
         "heldout": {"runs": int(cfg.heldout_runs), **h,
                     "best_minus_grid_best": _diff(values["best"], values["grid_best"]),
@@ -94,45 +120,50 @@ def summarize(results: pd.DataFrame, cfg) -> dict:
 
 # --- figures -------------------------------------------------------------------------
 
-def _best_so_far(t: pd.DataFrame, path: Path) -> None:
+def objective_label(cfg) -> str:
+    return ("walk objective: -(success rate + a distance term < 1/runs)" if cfg.objective == "walk"
+            else "mean RMSE (rad)")
+
+
+def _best_so_far(t: pd.DataFrame, label: str, path: Path) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.8))
     n = np.arange(1, len(t) + 1)
     ax.scatter(n, t.objective, s=12, c="0.6", label="candidate (its generation's seeds)")
     ax.step(n, np.minimum.accumulate(t.objective.to_numpy()), where="post", color="C3", label="best so far")
-    ax.set(xlabel="evaluations (candidates scored)", ylabel="mean RMSE (rad)", title="search")
+    ax.set(xlabel="evaluations (candidates scored)", ylabel=label, title="search (lower is better)")
     ax.legend()
     save_fig(fig, path)
 
 
-def _candidates(t: pd.DataFrame, best: dict, path: Path) -> None:
+def _candidates(t: pd.DataFrame, best: dict, label: str, path: Path) -> None:
     plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
     for ax, (a, b) in zip(axes, [("k0", "k1"), ("k0", "k2"), ("k1", "k2")]):
         sc = ax.scatter(t[a], t[b], c=t.objective, cmap="viridis_r", s=18)
         ax.scatter([best["stiffness"][int(a[1])]], [best["stiffness"][int(b[1])]], marker="*", s=200,
                    facecolor="none", edgecolor="C3", label="best")
         ax.set(xlabel=f"K of T{a[1]} (N/m)", ylabel=f"K of T{b[1]} (N/m)")
     axes[0].legend(loc="best")
-    fig.colorbar(sc, ax=axes, label="mean RMSE (rad)")
+    fig.colorbar(sc, ax=axes, label=label)
     save_fig(fig, path)
 
 
-def _heldout(results: pd.DataFrame, summary: dict, path: Path) -> None:
+def _heldout(results: pd.DataFrame, summary: dict, metric: str, label: str, path: Path) -> None:
     plt = pyplot()
     h = summary["heldout"]
+    stat = {n: (h[n][metric] if metric in h[n] else h[n]) for n in ("best", "grid_best", "k0")}
     names = {"best": "best candidate\n" + condition(summary["best"]["stiffness"]),
              "grid_best": f"best uniform K\n{h['grid_best']['stiffness']:g}", "k0": "K = 0"}
     ks = {"best": summary["best"]["stiffness"], "grid_best": [h["grid_best"]["stiffness"]] * 3, "k0": [0.0] * 3}
     fig, ax = plt.subplots(figsize=(6, 4))
-    values = np.array([heldout_values(results, ks[n]) for n in names])
+    values = np.array([heldout_values(results, ks[n], metric) for n in names])
     ax.plot(np.arange(3), values, color="0.8", lw=0.8, zorder=1)  # one line per held-out run (paired)
     for i, n in enumerate(names):
-        lo, hi = h[n]["ci"]
-        ax.errorbar([i], [h[n]["mean"]], yerr=[[h[n]["mean"] - lo], [hi - h[n]["mean"]]], fmt="o", color="C0",
-                    capsize=5, zorder=2)
+        m, (lo, hi) = stat[n]["mean"], stat[n]["ci"]
+        ax.errorbar([i], [m], yerr=[[m - lo], [hi - m]], fmt="o", color="C0", capsize=5, zorder=2)
     ax.set_xticks(range(3), list(names.values()))
-    ax.set(ylabel="mean RMSE (rad)", title=f"held-out, {h['runs']} runs: mean and {LEVEL:.0%} bootstrap CI")
+    ax.set(ylabel=label, title=f"held-out, {h['runs']} runs: mean and {LEVEL:.0%} bootstrap CI")
     save_fig(fig, path)
 
 
@@ -142,8 +173,8 @@ def _ci(d: dict) -> str:
     return f"{num(d['mean'])} [{num(d['ci'][0])}, {num(d['ci'][1])}]"
 
 
-def _verdict(name: str, d: dict) -> str:
-    lo, hi = d["ci"]
+def _verdict(name: str, d: dict, higher_better: bool = False) -> str:
+    lo, hi = (-d["ci"][1], -d["ci"][0]) if higher_better else d["ci"]
     if hi < 0:
         return f"the best candidate is better than {name} (CI of the difference below 0)"
     if lo > 0:
@@ -154,36 +185,52 @@ def _verdict(name: str, d: dict) -> str:
 def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, cfg) -> None:
     """``report.md`` and the figures into ``out``."""
     t = objective_table(results, SEARCH)
-    _best_so_far(t, out / FIGURES[0])
-    _candidates(t, summary["best"], out / FIGURES[1])
-    _heldout(results, summary, out / FIGURES[2])
+    label, shown = objective_label(cfg), measures(cfg)
+    _best_so_far(t, label, out / FIGURES[0])
+    _candidates(t, summary["best"], label, out / FIGURES[1])
+    _heldout(results, summary, list(shown)[-1], list(shown.values())[-1], out / FIGURES[2])
     h, b = summary["heldout"], summary["best"]
     diverged = int(((results.metric == "diverged")).sum())
-    lines = [f"# Co-design: tendon stiffness for G2P's {cfg.objective} attempt", "",
-             f"{summary['optimizer']} over K of T0, T1, T2 in [{cfg.range[0]:g}, {cfg.range[1]:g}] N/m: "
+    searcher = "CMA-ES (the cma package)" if cfg.optimizer == "cma" else f"Optuna's {cfg.sampler} sampler"
+    walk = cfg.objective == "walk"
+    lines = [f"# Co-design: the tendons' stiffness for G2P's {'walk search' if walk else cfg.objective + ' attempt'}",
+             "",
+             f"{searcher} over K of T0, T1, T2 in [{cfg.range[0]:g}, {cfg.range[1]:g}] N/m: "
              f"{cfg.generations} generations x {cfg.popsize} candidates = {summary['evaluations']} evaluations, "
-             f"each {cfg.runs} G2P runs (Experiment 1's protocol: babble, fit the map, one {cfg.objective} "
-             "attempt). The candidates of a generation share its seeds (common random numbers); the seeds "
-             "change every generation, and none is a held-out seed. Objective: the attempt's RMSE, mean over "
-             "runs and both joints (rad, lower is better)"
-             + (f"; a diverged run counts as {DIVERGED_RMSE:.4g} rad ({diverged} run(s) diverged)." if diverged
-                else "."), "",
+             f"each {cfg.runs} G2P runs ("
+             + ("Experiment 3's protocol: babble, fit the map, the walk search" if cfg.objective == "walk" else
+                f"Experiment 1's protocol: babble, fit the map, one {cfg.objective} attempt")
+             + "). The candidates of a generation share its seeds (common random numbers); the seeds "
+             "change every generation, and none is a held-out seed. Objective: "
+             + ("the success rate, then the mean distance (walk_objective), lower is better"
+                if cfg.objective == "walk" else "the attempt's RMSE, mean over runs and both joints (rad, lower "
+                "is better)")
+             + (f"; {diverged} run(s) diverged"
+                + (f", each counted as {DIVERGED_RMSE:.4g} rad." if cfg.objective != "walk" else ".")
+                if diverged else "."), "",
              "## Held-out test", "",
-             f"{h['runs']} held-out runs (run i is Experiment 1's run i with seed={cfg.seed}), the same runs for "
+             f"{h['runs']} held-out runs (run i is Experiment {3 if walk else 1}'s run i with seed={cfg.seed}), the "
+             "same runs for "
              "all three; mean [95 % paired bootstrap CI]:", ""]
-    lines += md_table(["", "K (N/m, T0/T1/T2)", "held-out mean RMSE (rad)"], [
-        ["best candidate", condition(b["stiffness"]).removeprefix("K="), _ci(h["best"])],
-        ["best uniform K of the grid", f"{h['grid_best']['stiffness']:g} (all)", _ci(h["grid_best"])],
-        ["K = 0", "0/0/0", _ci(h["k0"])],
-        ["best - grid best", "", _ci(h["best_minus_grid_best"])],
-        ["best - K = 0", "", _ci(h["best_minus_k0"])]])
-    lines += ["", f"So {_verdict('the best uniform K', h['best_minus_grid_best'])}, and "
-              f"{_verdict('K = 0', h['best_minus_k0'])}.", "",
-              f"The best candidate was found in generation {b['generation']} with a training mean of "
-              f"{num(b['training_mean'])} rad (on that generation's {cfg.runs} seeds: selected as the lowest of "
+    for i, (metric, words) in enumerate(shown.items()):
+        def of(name):
+            return h[name] if i == 0 else h[name][metric]
+        suffix = "" if i == 0 else f"_{metric}"
+        lines += md_table(["", "K (N/m, T0/T1/T2)", f"held-out {words}"], [
+            ["best candidate", condition(b["stiffness"]).removeprefix("K="), _ci(of("best"))],
+            ["best uniform K of the grid", f"{h['grid_best']['stiffness']:g} (all)", _ci(of("grid_best"))],
+            ["K = 0", "0/0/0", _ci(of("k0"))],
+            ["best - grid best", "", _ci(h[f"best_minus_grid_best{suffix}"])],
+            ["best - K = 0", "", _ci(h[f"best_minus_k0{suffix}"])]])
+        higher = metric != "rmse"
+        lines += ["", f"In {words}, {_verdict('the best uniform K', h[f'best_minus_grid_best{suffix}'], higher)}, "
+                  f"and {_verdict('K = 0', h[f'best_minus_k0{suffix}'], higher)}.", ""]
+    lines += [
+              f"The best candidate was found in generation {b['generation']} with a training objective of "
+              f"{num(b['training_mean'])} (on that generation's {cfg.runs} seeds: selected as the lowest of "
               "many noisy estimates, so optimistic; the held-out value is the one to compare).", "",
               f"## The uniform grid on the training seeds ({summary['grid']['runs']} runs: generation 0's seeds)", ""]
-    lines += md_table(["K (N/m)", "mean RMSE (rad)"], [[k, num(v)] for k, v in summary["grid"]["objective"].items()])
+    lines += md_table(["K (N/m)", label], [[k, num(v)] for k, v in summary["grid"]["objective"].items()])
     lines += ["", "## Generations", ""]
     rows = []
     for g, part in t.groupby("step", sort=True):
@@ -193,8 +240,10 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
                      f"{tm.get('physics_s', float('nan')):.1f}", f"{tm.get('training_s', float('nan')):.1f}"])
     lines += md_table(["generation", "candidates", "best", "mean", "best so far", "physics (s)", "training (s)"],
                       rows)
-    lines += ["", "(physics: babbling and the attempt, all of the generation's runs in one batched simulation; "
-              "training: the ensemble fit of their inverse maps; generation 0 also scores the grid.)", "",
+    lines += ["", "(physics: babbling and the attempts, all of the generation's runs in one batched simulation; "
+              "training: the ensemble fit of their inverse maps; generation 0 also scores the grid"
+              + (f"; the held-out batch: physics {timing['heldout']['physics_s']:.1f} s, training "
+                 f"{timing['heldout']['training_s']:.1f} s" if "heldout" in timing else "") + ".)", "",
               "## Figures", "", "- `best_so_far.png`: each candidate's objective and the best so far, against "
               "evaluations", "- `candidates.png`: the candidates in K space (pairs of tendons), coloured by "
               "objective", "- `heldout.png`: the held-out comparison (grey: one line per held-out run)", ""]
