@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 from hydra.core.config_store import ConfigStore
 
-from tendon_rl.experiments.configs import (AdaptationConfig, LocomotionG2PConfig, LocomotionPPOConfig,
-                                           StiffnessSweepConfig)
+from tendon_rl.experiments.configs import (AdaptationConfig, ElasticityConfig, LocomotionG2PConfig,
+                                           LocomotionPPOConfig, StiffnessSweepConfig)
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,9 @@ EXPERIMENTS = {
                    numerics=2),
         Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6",
                    numerics=2),
+        Experiment("elasticity", ElasticityConfig, "tendon_rl.experiments.elasticity",
+                   "paper Figs. 2 and 3 on real tendons (issue 12)"),
+
     )
 }
 

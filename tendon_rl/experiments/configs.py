@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from tendon_rl.algos.configs import G2PConfig, PPOConfig, WalkSearchConfig
 from tendon_rl.config import SECONDS, ModelConfig
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS
-from tendon_rl.fields import integer, option
+from tendon_rl.fields import integer, number, option
 
 
 def stiffness_values(meaning: str = "the stiffness values swept, N/m", count: int | None = None):
@@ -103,3 +103,39 @@ class LocomotionPPOConfig(ExperimentConfig):
                                  "numbers", rule=integer(1))
     checkpoint_s: float = option(60.0, "time between checkpoints of a PPO batch", unit="s", rule=SECONDS)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+
+
+#: The tendons the elasticity experiment compares: the paper's parallel spring that pushes
+#: when short, one that is slack when short, and the paper's spring with series-elastic
+#: tendons between the muscles and the bones (which need MuJoCo's discrete integrator).
+SPRING_KINDS = ("two_way", "tension_only", "series")
+
+
+def _kinds(c) -> str | None:
+    kinds = list(c.kinds)
+    if not kinds or any(k not in SPRING_KINDS for k in kinds) or len(set(kinds)) != len(kinds):
+        return f"kinds must be a non-empty list of distinct spring kinds among {', '.join(SPRING_KINDS)}; got {kinds}"
+    for name, default in (("spring", "two_way"), ("stiffness_poly", None), ("series_stiffness", None)):
+        if c.model[name] != default:
+            return (f"model.{name} is chosen per spring kind by kinds= in the elasticity experiment "
+                    f"(series_stiffness= for the series kind); leave it at {default}")
+    return None
+
+
+@dataclass
+class ElasticityConfig(ExperimentConfig):
+    """Experiment 1's protocol on real tendons: each spring kind (two-way, tension-only, series-elastic) x K."""
+
+    CHECKS = (stiffness_values(), _kinds)
+
+    experiment: str = option("elasticity", "the experiment (experiment=NAME picks it)")
+    out: str = option("results/elasticity", "output directory")
+    kinds: list[str] = option(doc=f"spring kinds compared ({', '.join(SPRING_KINDS)}); the condition column",
+                              factory=lambda: list(SPRING_KINDS))
+    # Zajac (1989): a tendon stretches about 3.3 % at the muscle's peak isometric force. The
+    # paths here are 1.2-2.1 m and the peak force 6000 N: 6000 / (0.033 x 1.2..2.1 m) =
+    # 0.9e5..1.5e5 N/m. Stable at 100 Hz with the discrete integrator (tools/series_stability.py).
+    series_stiffness: float = option(1e5, "stiffness of the series-elastic tendons of the series kind (about "
+                                     "3.3 % stretch at peak isometric force)", unit="N/m",
+                                     rule=number(0.0, low_open=True))
+    g2p: G2PConfig = field(default_factory=G2PConfig)

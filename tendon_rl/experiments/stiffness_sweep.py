@@ -3,10 +3,13 @@
 For each K and each of R Monte Carlo runs (paired across K by seed): babble -> train
 the map (20 epochs) -> a cyclical attempt -> a point-to-point attempt with the same,
 unrefined map. All K x R runs (of one batch) babble in one batched simulation, train as one ensemble
-and attempt in one batch.
+and attempt in one batch. :func:`sweep` and :func:`rows` are this protocol for any model
+options, which the elasticity experiment runs once per spring kind.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,27 +22,50 @@ from tendon_rl.targets import p2p_target
 NAME = "stiffness_sweep"
 
 
-def run(cfg, runs, checkpoint=None) -> list[dict]:
-    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``."""
+@dataclass
+class Sweep:
+    """Experiment 1's protocol done for a batch: its runs (K, run index), their G2P batch,
+    training curves and the two attempts (as :meth:`G2P.attempt` records them)."""
+
+    members: list[tuple[float, int]]
+    g2p: G2P
+    curves: dict[str, np.ndarray]
+    attempts: dict  # task -> recorded attempt
+
+
+def sweep(cfg, runs, **model_options) -> Sweep:
+    """Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg`` on the leg ``model_options`` make."""
     c = cfg.g2p
     members = [(float(k), i) for k in cfg.stiffness for i in runs]
     stiffness = [k for k, _ in members]
     seeds = [run_seed(cfg.seed, i) for _, i in members]
-    g2p = G2P(c, seeds, progress=cfg.progress, **cfg.model)
+    g2p = G2P(c, seeds, progress=cfg.progress, **model_options)
     g2p.babble(stiffness)
     curves = g2p.fit()
     n = c.attempt_samples
     cyclical = np.broadcast_to(targets.cyclical(n), (len(members), n, 2))
     p2p = np.stack([p2p_target(s, n, c.p2p_levels) for s in seeds])
-    errors = {"cyclical": g2p.rmse(g2p.attempt(cyclical, stiffness, "cyclical attempts")),
-              "p2p": g2p.rmse(g2p.attempt(p2p, stiffness, "p2p attempts"))}
-    rows = []
-    for m, (k, i) in enumerate(members):
-        base = dict(experiment=NAME, condition="", stiffness=k, run=i)
-        if g2p.diverged[m]:
-            rows.append(dict(base, task="", step=0, joint="", metric="diverged", value=1.0))
+    attempts = {"cyclical": g2p.attempt(cyclical, stiffness, "cyclical attempts"),
+                "p2p": g2p.attempt(p2p, stiffness, "p2p attempts")}
+    return Sweep(members, g2p, curves, attempts)
+
+
+def rows(s: Sweep, experiment: str = NAME, condition: str = "") -> list[dict]:
+    """Result rows of a :class:`Sweep`: a diverged run's one ``diverged`` row, else its MSE
+    curves and each task's RMSE."""
+    errors = {task: s.g2p.rmse(a) for task, a in s.attempts.items()}
+    out = []
+    for m, (k, i) in enumerate(s.members):
+        base = dict(experiment=experiment, condition=condition, stiffness=k, run=i)
+        if s.g2p.diverged[m]:
+            out.append(dict(base, task="", step=0, joint="", metric="diverged", value=1.0))
             continue
-        rows += curve_rows(base, {key: v[m] for key, v in curves.items()})
+        out += curve_rows(base, {key: v[m] for key, v in s.curves.items()})
         for task, err in errors.items():
-            rows += rmse_rows(base, task, err[m])
-    return rows
+            out += rmse_rows(base, task, err[m])
+    return out
+
+
+def run(cfg, runs, checkpoint=None) -> list[dict]:
+    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``."""
+    return rows(sweep(cfg, runs, **cfg.model))

@@ -104,6 +104,7 @@ def _claim3(ctx: Context) -> Claim:
 class Adaptation(ExperimentReport):
     name = NAME
     condition_order = CONDITION_ORDER
+    condition_meaning = "first letter: babbled on, second: runs on"
 
     def comparisons(self, ctx: Context) -> pd.DataFrame | None:
         """Per task and attempt, RMSE (joint mean): ``A_B`` vs ``B_B`` (both run on B) and

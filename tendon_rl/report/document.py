@@ -94,7 +94,8 @@ def _what_was_run(df: pd.DataFrame) -> list[str]:
         conds = [c for c in ordered(e["condition"].unique(), r.condition_order) if c]
         if conds:
             cmap = e.groupby("condition")["stiffness"].unique()
-            lines.append("- conditions (first letter: babbled on, second: runs on): " + ", ".join(
+            meaning = f" ({r.condition_meaning})" if r.condition_meaning else ""
+            lines.append(f"- conditions{meaning}: " + ", ".join(
                 f"{c} (runs on K = {'/'.join(fk(k) for k in sorted(cmap[c]))} N/m)" for c in conds))
         tasks = [t for t in ordered(e["task"].unique(), TASK_ORDER) if t]
         if tasks:

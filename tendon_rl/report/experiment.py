@@ -58,6 +58,8 @@ class ExperimentReport:
     name: str = ""
     #: The order its conditions are listed in (others follow, sorted).
     condition_order: tuple[str, ...] = ()
+    #: What its ``condition`` column means, for "What was run" ("" says nothing).
+    condition_meaning: str = ""
 
     def summaries(self, ctx: Context) -> dict[str, pd.DataFrame]:
         """Its own summary tables, by file name (an empty one is not written)."""

@@ -85,7 +85,30 @@ def unpaired_bootstrap_ci(a, b, n_boot: int = 2000, level: float = 0.95, seed: i
     return float(lo), float(hi)
 
 
+def paired_ratio_ci(a, b, n_boot: int = 2000, level: float = 0.95, seed: int = 0) -> tuple[float, float, float]:
+    """``mean(a) / mean(b)`` of paired samples (same length, paired by position) and its
+    percentile bootstrap CI, the pairs resampled together (``scipy.stats.bootstrap``,
+    ``paired=True``). One pair, or constant samples: ``(r, r, r)``. Raises ``ValueError``
+    when ``mean(b)`` is 0, or when resamples of ``b`` have mean 0 (a ratio with no bound)."""
+    a, b = _as_1d(a), _as_1d(b)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples must have the same length, got {a.size} and {b.size}")
+    _check(level, n_boot)
+    if b.mean() == 0:
+        raise ValueError("the denominator's mean is 0")
+    point = float(a.mean() / b.mean())
+    if a.size == 1 or (np.all(a == a[0]) and np.all(b == b[0])):
+        return point, point, point
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo, hi = _percentile((a, b), lambda x, y, axis=-1: x.mean(axis) / y.mean(axis), n_boot, level, seed,
+                             paired=True)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError("resamples of the denominator have mean 0: the ratio has no bound")
+    return point, float(lo), float(hi)
+
+
 def wilson_ci(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+
     """Wilson score interval of the proportion ``successes / n`` (``scipy.stats.binomtest``).
 
     Needs integer counts with ``n >= 1`` and ``0 <= successes <= n``. The interval lies
