@@ -114,3 +114,23 @@ def test_the_share_of_a_benefit_is_a_ratio_of_paired_means_with_a_bootstrap_ci()
     assert abs(lo - ref[0]) < 0.05 and abs(hi - ref[1]) < 0.05
     with pytest.raises(ValueError, match="denominator's mean is 0"):
         paired_ratio_ci(a, np.array([1.0, -1.0, 0.0, 0.5, -0.5]))
+
+
+def test_a_batch_goes_on_from_its_completed_kinds(out, results):
+    """Each kind's rows are kept as it completes; a rerun of the batch reads them, not recomputing
+    (a value changed in the kept file comes back changed)."""
+    kept = sorted(p.name for p in (out / "batches").glob("runs-00000-00001-*.csv"))
+    assert kept == ["runs-00000-00001-series.csv", "runs-00000-00001-tension_only.csv",
+                    "runs-00000-00001-two_way.csv"]
+    path = out / "batches" / "runs-00000-00001-series.csv"
+    edited = pd.read_csv(path, keep_default_na=False)
+    edited.loc[0, "value"] = 123.5
+    edited.to_csv(path, index=False)
+    rows = pd.DataFrame(elasticity.run(resolve(config("experiment=elasticity", *TINY)), range(2),
+                                       checkpoint=out / "batches" / "runs-00000-00001.pt"), columns=COLUMNS)
+    order = ["condition", *KEYS]
+    ours = rows.sort_values(order).reset_index(drop=True)
+    theirs = results.sort_values(order).reset_index(drop=True)
+    assert ours[order].astype(str).equals(theirs[order].astype(str))
+    changed = ours["value"].to_numpy() != theirs["value"].to_numpy()
+    assert changed.sum() == 1 and ours["value"][changed].tolist() == [123.5]

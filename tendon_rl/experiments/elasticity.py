@@ -14,11 +14,15 @@ leg per cycle of the cyclical attempt, J, over the part the RMSE scores.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 from omegaconf import OmegaConf
 
 from tendon_rl.envs.tasks import energy_returned
 from tendon_rl.experiments import stiffness_sweep
+from tendon_rl.files import write_atomic
 from tendon_rl.targets import CYCLICAL_FREQUENCY
 
 NAME = "elasticity"
@@ -45,14 +49,30 @@ def spring_work(s: stiffness_sweep.Sweep, skip: float, dt: float) -> np.ndarray:
     return energy_returned(np.moveaxis(scored, 1, 0)).sum(axis=-1) / cycles
 
 
+def kind_rows(cfg, runs, kind: str) -> list[dict]:
+    """One kind's rows of Monte Carlo runs ``runs`` at every stiffness."""
+    s = stiffness_sweep.sweep(cfg, runs, **model_options(cfg, kind))
+    work = spring_work(s, cfg.g2p.rmse_skip, s.g2p.dt)
+    return stiffness_sweep.rows(s, NAME, kind) + [
+        dict(experiment=NAME, condition=kind, stiffness=k, run=i, task="cyclical", step=0, joint="",
+             metric="spring_work", value=float(work[m]))
+        for m, (k, i) in enumerate(s.members) if not s.g2p.diverged[m]]
+
+
 def run(cfg, runs, checkpoint=None) -> list[dict]:
-    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness, for every kind of ``cfg``."""
+    """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness, for every kind of ``cfg``.
+
+    Each kind's rows are kept beside ``checkpoint`` (``<batch>-<kind>.csv``, written whole)
+    as the kind completes, so a batch interrupted after a kind goes on with the next one."""
     rows = []
     for kind in cfg.kinds:
-        s = stiffness_sweep.sweep(cfg, runs, **model_options(cfg, kind))
-        rows += stiffness_sweep.rows(s, NAME, kind)
-        work = spring_work(s, cfg.g2p.rmse_skip, s.g2p.dt)
-        rows += [dict(experiment=NAME, condition=kind, stiffness=k, run=i, task="cyclical", step=0, joint="",
-                      metric="spring_work", value=float(work[m]))
-                 for m, (k, i) in enumerate(s.members) if not s.g2p.diverged[m]]
+        path = None if checkpoint is None else Path(checkpoint).with_name(f"{Path(checkpoint).stem}-{kind}.csv")
+        if path is not None and path.exists():
+            done = pd.read_csv(path, keep_default_na=False)  # (floats round-trip exactly through CSV)
+            rows += done.to_dict("records")
+            continue
+        part = kind_rows(cfg, runs, kind)
+        if path is not None:
+            write_atomic(path, pd.DataFrame(part).to_csv(index=False))
+        rows += part
     return rows
