@@ -63,6 +63,10 @@ class OptunaSearch:
     """An Optuna study (in memory, pickled whole) with its CmaEsSampler or TPESampler."""
 
     def __init__(self, popsize: int, sigma0: float, seed: int, sampler: str):
+        import logging
+
+        # Hydra's logging shows INFO: without this, importing optuna's storages logs alembic's plugins.
+        logging.getLogger("alembic").setLevel(logging.WARNING)
         import optuna  # (heavy: imported only for optimizer=optuna)
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
