@@ -35,6 +35,8 @@ def test_every_command_runs_from_any_directory(installed, tmp_path):
     assert len(list((tmp_path / "runs" / "random").glob("cyclical-k0-s0-*/metrics.json"))) == 1
     p = command("-m", "tendon_rl.reproduce", "experiment=adaptation", "--cfg", "job")
     assert p.returncode == 0 and "adaptation_refinements: 5" in p.stdout, p.stderr
+    p = command("-m", "tendon_rl.codesign", "objective=cyclical", "--cfg", "job")
+    assert p.returncode == 0 and "objective: cyclical" in p.stdout and "popsize: 8" in p.stdout, p.stderr
     for module in ("tendon_rl.gather", "tendon_rl.view", "tendon_rl.report"):
         p = command("-m", module, "--help")
         assert p.returncode == 0 and p.stdout.startswith("usage:"), (module, p.stderr)
