@@ -104,21 +104,31 @@ def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
     assert not np.allclose(returns[0], returns[2])  # the runs really differ
 
 
-def test_the_collection_policy_is_the_actor_bit_for_bit():
-    """The collector's one-module sampling step draws the same actions and log-probabilities
-    as TorchRL's ProbabilisticActor over the same noise streams."""
+def test_the_trainers_rollouts_are_torchrls_collector_over_the_actor_bit_for_bit():
+    """The trainer's own step loop gives the batches TorchRL's Collector gives over the
+    ProbabilisticActor with the same noise streams, across episodes' ends mid-rollout
+    (run 0's K = 1e6 diverges at once and restarts every few steps, next to run 1) and
+    from one rollout to the next."""
     from torchrl.collectors import Collector
+    from torchrl.envs.utils import ExplorationType
 
-    batches = []
-    for policy in ("actor", "collection_policy"):
-        ppo = PPO(SHORT, [0.0, 5000.0], [0, 1])
-        collector = Collector(ppo.env, getattr(ppo, policy), frames_per_batch=2 * 64, total_frames=2 * 64,
-                              auto_register_policy_transforms=False)
-        with torch.no_grad():
-            batches.append(next(iter(collector)))
-        collector.shutdown()
-    for key in ("loc", "scale", "action", "action_log_prob", ("next", "observation")):
-        assert torch.equal(batches[0][key], batches[1][key]), key
+    from tendon_rl.algos.common import single_threaded
+
+    cfg = PPOConfig(total_steps=256, rollout=128, minibatch=64)
+    reference = PPO(cfg, [1e6, 5000.0], [0, 1])
+    collector = Collector(reference.env, reference.actor, frames_per_batch=2 * 128, total_frames=2 * 256,
+                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    ours = PPO(cfg, [1e6, 5000.0], [0, 1])
+    ours.rollouts.start()
+    keys = ["observation", "loc", "scale", "action", "action_log_prob", *(("next", k) for k in (
+        "observation", "reward", "done", "terminated", "truncated", "diverged"))]
+    with torch.no_grad(), single_threaded():  # as in training (torch's threads against MuJoCo's cost minutes)
+        for want in collector:
+            got = ours.rollouts.collect(128)
+            for key in keys:
+                assert torch.equal(got[key], want[key]), key
+    collector.shutdown()
+    assert want["next", "done"][0].sum() > 10 and not want["next", "done"][1].any()  # restarts next to a run going on
 
 
 def test_ctrl_c_saves_a_checkpoint_after_the_update_under_way_and_the_resumed_run_is_bit_identical(tmp_path):

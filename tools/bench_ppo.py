@@ -1,14 +1,26 @@
-"""Aggregate PPO training frames per second for 45 independent runs (9 stiffness values
-x 5 seeds, a short prefix of each run): tendon_rl's batched trainer against
-stable-baselines3's PPO with the same hyperparameters on tendon_rl's registered
-gymnasium env, measured in the same run.
+"""PPO training frames per second of tendon_rl's batched trainer, against baselines
+measured in the same run (so that the load of a shared machine falls on both sides):
 
-stable-baselines3 trains one run per process; it is timed one run at a time and with
-as many processes as there are cores, and the faster is the baseline. The last line
-is ``ratio: X`` (tendon_rl frames/s / stable-baselines3 frames/s).
+- ``--runs 45`` (default; 9 stiffness values x 5 seeds, a short prefix of each run):
+  against stable-baselines3's PPO with the same hyperparameters on tendon_rl's
+  registered gymnasium env, timed one run at a time and with as many processes as
+  there are cores, the faster the baseline. Last line ``ratio: X`` (ours / sb3).
+- ``--runs 1``: one run against one stable-baselines3 run, in adjacent pairs, the median
+  ratio: ``single run vs sb3: X``.
+- ``--runs N`` (any N; the study's is 450): against raw ``mujoco.batch`` stepping of the
+  same N gantry simulations (their K, the task's 5 physics steps per control step, the
+  trainer's threads, random activations), measured before and after the training:
+  ``physics fraction@N: X`` (ours / raw; 1 would be physics alone). Then the process's
+  peak memory, ``peak memory@N: X GB``, and a check that the batch did not change a
+  run: the run in the middle trained alone for the same steps, ``run i alone == in the
+  batch of N: True``.
+
+Every mode prints ``physics fraction@N`` (45 and 1 too).
 
     pip install -e '.[bench]'
-    python tools/bench_ppo.py [--steps 2048]
+    python tools/bench_ppo.py [--runs 45] [--steps 2048]
+    python tools/bench_ppo.py --runs 1
+    python tools/bench_ppo.py --runs 450 --steps 512
 """
 
 from __future__ import annotations
@@ -16,22 +28,52 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import resource
 import time
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
-SEEDS = 5
 
 
-def ours(steps: int) -> float:
+def members(runs: int) -> tuple[list[float], list[int]]:
+    """K and seed of each run: the 9 K values in turn, seeds counting up."""
+    return [STIFFNESS[i % len(STIFFNESS)] for i in range(runs)], list(range(runs))
+
+
+def ours(runs: int, steps: int):
+    """Frames per second of the batched trainer on ``runs`` runs of ``steps`` steps, and the trainer."""
     from tendon_rl.algos.ppo import PPO, PPOConfig
 
-    members = [(k, s) for k in STIFFNESS for s in range(SEEDS)]
-    ppo = PPO(PPOConfig(total_steps=steps), [k for k, _ in members], [s for _, s in members])
+    ks, seeds = members(runs)
+    ppo = PPO(PPOConfig(total_steps=steps), ks, seeds)
     t = time.perf_counter()
     ppo.train(progress=False)
-    return len(members) * ppo.updates * ppo.cfg.rollout / (time.perf_counter() - t)
+    return runs * ppo.updates * ppo.cfg.rollout / (time.perf_counter() - t), ppo
+
+
+def raw(runs: int, control_steps: int) -> float:
+    """Frames (control steps) per second of raw mujoco.batch stepping of the trainer's
+    simulations: the gantry at each run's K, 5 physics steps per frame, the same threads."""
+    import numpy as np
+    from mujoco import batch as mjbatch
+
+    from tendon_rl.envs import make_env, make_model
+    from tendon_rl.envs.tasks import get_task
+
+    env = make_env("locomotion", stiffness=members(runs)[0], num_envs=runs, seed=0)  # its K, its threads
+    task = get_task("locomotion")
+    sim = mjbatch.Batch(make_model(task.variant, 0.0), runs, nthread=env.sim.nthread, persistent=True)
+    sim.expand("tendon_stiffness")[:, :3] = env.tendon_stiffness
+    sim.state[:] = env.sim.state  # the episodes' noised starts
+    ctrl = sim.bind("ctrl")
+    rng = np.random.default_rng(0)
+    controls = rng.random((control_steps, runs, 3))
+    t = time.perf_counter()
+    for c in controls:
+        ctrl[:] = c
+        sim.step(nstep=task.n_sub_steps)
+    return runs * control_steps / (time.perf_counter() - t)
 
 
 def sb3_run(args) -> float:
@@ -58,15 +100,59 @@ def sb3_run(args) -> float:
     return steps / (time.perf_counter() - t)
 
 
+def physics_fraction(runs: int, steps: int) -> tuple[float, object]:
+    """Ours over raw stepping (raw measured before and after ours, the mean taken)."""
+    control_steps = max(64, min(steps, 256))
+    before = raw(runs, control_steps)
+    fps, ppo = ours(runs, steps)
+    after = raw(runs, control_steps)
+    base = (before + after) / 2
+    print(f"tendon_rl batched: {fps:8.0f} frames/s; raw mujoco.batch: {base:8.0f} frames/s "
+          f"({before:.0f} before, {after:.0f} after)")
+    print(f"physics fraction@{runs}: {fps / base:.3f}")
+    return fps, ppo
+
+
+def same_alone(ppo, steps: int) -> None:
+    """The run in the middle of the batch, trained alone: the same parameters and returns, bit for bit."""
+    import torch
+
+    from tendon_rl.algos.ppo import PPO, PPOConfig
+
+    i = ppo.runs // 2
+    ks, seeds = members(ppo.runs)
+    alone = PPO(PPOConfig(total_steps=steps), [ks[i]], [seeds[i]])
+    returns = alone.train(progress=False)
+    same = returns[0] == ppo.episodes.returns[i] and all(torch.equal(p[i], q[0])
+                                                         for p, q in zip(ppo.params, alone.params))
+    print(f"run {i} alone == in the batch of {ppo.runs}: {same}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", type=int, default=45, help="runs trained at once (45: against sb3 in parallel too)")
     p.add_argument("--steps", type=int, default=2048, help="steps of each run's prefix (a multiple of 256)")
     p.add_argument("--sb3-runs", type=int, default=2, help="stable-baselines3 runs timed per mode")
     args = p.parse_args()
     cpus = os.cpu_count() or 1
-    print(f"PPO, 45 runs (9 K x 5 seeds), {args.steps} steps each, {cpus} CPUs")
-    ours_fps = ours(args.steps)
-    print(f"tendon_rl batched: {ours_fps:8.0f} frames/s (all 45 runs in one process)")
+    load = os.getloadavg()[0]
+    print(f"PPO, {args.runs} runs, {args.steps} steps each, {cpus} CPUs, load average {load:.2f}")
+    if args.runs == 1:
+        pairs = []
+        for i in range(args.sb3_runs):
+            fps, _ = ours(1, args.steps)
+            sb3 = sb3_run((STIFFNESS[0], 0, args.steps))
+            pairs.append((fps, sb3))
+            print(f"pair {i}: tendon_rl {fps:8.0f} frames/s, stable-baselines3 {sb3:8.0f} frames/s")
+        ratios = sorted(a / b for a, b in pairs)
+        physics_fraction(1, args.steps)
+        print(f"single run vs sb3: {ratios[len(ratios) // 2]:.2f}")
+        return
+    ours_fps, ppo = physics_fraction(args.runs, args.steps)
+    print(f"peak memory@{args.runs}: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20:.2f} GB")
+    if args.runs != 45:
+        same_alone(ppo, args.steps)
+        return
     jobs = [(STIFFNESS[i % len(STIFFNESS)], i, args.steps) for i in range(args.sb3_runs)]
     alone = sum(sb3_run(j) for j in jobs) / len(jobs)
     print(f"stable-baselines3, one run at a time: {alone:8.0f} frames/s")

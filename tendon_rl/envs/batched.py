@@ -170,6 +170,13 @@ class TendonLegEnv(EnvBase):
         self._diverged[ids] = False
         self._warnings[ids] = T.warning_count(self.sim.warning[ids])
 
+    def restart(self, ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Start new episodes in simulations ``ids`` (each from its own stream, as a
+        reset does); the observation entries of every simulation after it, in numpy.
+        With :meth:`advance`, the step loop of a trainer that needs no TensorDict per step."""
+        self._reset_sims(ids)
+        return self._observation()
+
     def _observation(self) -> dict[str, np.ndarray]:
         d, s = self._derived, self._state
         obs = T.observe(self.layout, s["qpos"], s["qvel"], s["act"], d["ten_length"],

@@ -1,6 +1,7 @@
 """PPO from TorchRL parts, for a batch of independent runs trained at once.
 
-- :mod:`.policy`: per-run noise, the per-run Gaussian and its scale, the collector's sampling step;
+- :mod:`.policy`: per-run noise, the per-run Gaussian and its scale;
+- :mod:`.rollout`: the collection of every run's rollout in one step loop;
 - :mod:`.trainer`: the batched trainer :class:`PPO`;
 - :mod:`.checkpoint`: its checkpoints (resumed bit for bit);
 - :mod:`.algo`: ``algo=ppo``'s run; its options, :class:`PPOConfig`, are in
@@ -10,8 +11,8 @@
 from tendon_rl.algos.ppo.algo import evaluate, run
 from tendon_rl.algos.ppo.checkpoint import CheckpointError
 from tendon_rl.algos.configs import PPOConfig
-from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
+from tendon_rl.algos.ppo.policy import NoiseStream, RunNormal, StateIndependentScale
 from tendon_rl.algos.ppo.trainer import OBSERVATION, PPO, per_run_clip_
 
-__all__ = ["OBSERVATION", "PPO", "CheckpointError", "CollectionPolicy", "NoiseStream", "PPOConfig", "RunNormal",
+__all__ = ["OBSERVATION", "PPO", "CheckpointError", "NoiseStream", "PPOConfig", "RunNormal",
            "StateIndependentScale", "evaluate", "per_run_clip_", "run"]

@@ -1,5 +1,4 @@
-"""The PPO policy's parts: per-run noise, a per-run Gaussian and its learned scale, and
-the collector's one-module sampling step.
+"""The PPO policy's parts: per-run noise, a per-run Gaussian and its learned scale.
 
 Every piece keeps runs apart: run r's exploration noise comes from run r's own stream,
 so a run samples the same actions in any batch.
@@ -8,13 +7,8 @@ so a run samples the same actions in any batch.
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDict
-from tensordict.nn import TensorDictModuleBase
 from torch import distributions as D
 from torch import nn
-from torchrl.envs.utils import ExplorationType, exploration_type
-
-from tendon_rl.algos.ensemble import EnsembleMLP
 
 
 class NoiseStream:
@@ -80,29 +74,3 @@ class StateIndependentScale(nn.Module):
     def forward(self, loc):
         std = self.log_std.exp().reshape(loc.shape[0], *[1] * (loc.dim() - 2), loc.shape[-1])
         return loc, std.expand_as(loc)
-
-
-class CollectionPolicy(TensorDictModuleBase):
-    """The actor's sampling step for a collector, in one module: ``observation`` ->
-    ``loc``, ``scale``, ``action``, ``action_log_prob``.
-
-    The same operations as :class:`ProbabilisticActor` over :class:`RunNormal` (so the
-    same numbers, bit for bit: tested), without the per-step dispatch of its tensordict
-    modules, which cost about a tenth of a collection step.
-    """
-
-    in_keys = ["observation"]  # noqa: RUF012
-    out_keys = ["loc", "scale", "action", "action_log_prob"]  # noqa: RUF012
-
-    def __init__(self, mlp: EnsembleMLP, scale: StateIndependentScale, noise: NoiseStream):
-        super().__init__()
-        self.mlp, self.scale, self.noise = mlp, scale, noise
-
-    def forward(self, td: TensorDict) -> TensorDict:
-        loc, scale = self.scale(self.mlp(td.get("observation")))
-        # As ProbabilisticActor: sample when exploring; otherwise (its default, as in a
-        # collector's trial call while it is built) the mean, drawing no noise.
-        action = loc + scale * self.noise(loc.shape) if exploration_type() == ExplorationType.RANDOM else loc
-        log_prob = D.Normal(loc, scale, validate_args=False).log_prob(action).sum(-1)
-        td.update({"loc": loc, "scale": scale, "action": action, "action_log_prob": log_prob})
-        return td

@@ -2,8 +2,9 @@
 
 A run is (stiffness, seed) with one environment, as in the published agent. All runs
 step in one batched simulation; their actors and critics are ensembles (one member per
-run, :class:`~tendon_rl.algos.ensemble.EnsembleMLP`); TorchRL's ``Collector``,
-``GAE`` and ``ClipPPOLoss`` do the work. Nothing mixes runs: every loss term is summed
+run, :class:`~tendon_rl.algos.ensemble.EnsembleMLP`). The trainer's own step loop
+collects (:mod:`.rollout`: TorchRL's ``Collector`` over ``ProbabilisticActor``, bit for
+bit, without a TensorDict per step); TorchRL's ``GAE`` and ``ClipPPOLoss`` update. Nothing mixes runs: every loss term is summed
 over runs (each run's mean, as alone), advantages are normalised per run, gradient
 norms clipped per run, minibatches shuffled and actions sampled from each run's own
 stream, and Adam is elementwise, so each run learns exactly as it would alone.
@@ -22,7 +23,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torchrl.collectors import Collector
 from torchrl.envs import CatTensors, TransformedEnv
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
@@ -34,7 +34,8 @@ from tendon_rl.algos.common import Episodes, single_threaded
 from tendon_rl.algos.configs import PPOConfig
 from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
 from tendon_rl.algos.ppo import checkpoint as checkpoint_
-from tendon_rl.algos.ppo.policy import CollectionPolicy, NoiseStream, RunNormal, StateIndependentScale
+from tendon_rl.algos.ppo.policy import NoiseStream, RunNormal, StateIndependentScale
+from tendon_rl.algos.ppo.rollout import Rollouts
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
 OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
@@ -78,7 +79,7 @@ class PPO:
         self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
                                         distribution_kwargs={"noise": self.noise},
                                         return_log_prob=True, spec=env.action_spec)
-        self.collection_policy = CollectionPolicy(mlp, scale, self.noise)  # the actor, sampling
+        self.rollouts = Rollouts(env, mlp, scale, self.noise, OBSERVATION)  # the actor, sampling
         self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
                                     in_keys=["observation"])
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
@@ -87,12 +88,15 @@ class PPO:
         # value_coef * 0.5 * max((v - R)^2, (v_clipped - R)^2).
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy,
                                 critic_coeff=cfg.value_coef * 0.5, loss_critic_type="l2", clip_value=True,
-                                normalize_advantage=False, reduction="none")
+                                normalize_advantage=False, reduction="none", functional=False)
         self.params = list(self.actor.parameters()) + list(self.critic.parameters())
-        self.optimizer = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.adam_eps)
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
         self.updates = math.ceil(cfg.total_steps / cfg.rollout)
         self.episodes = Episodes(R)  # every run's finished episodes
         self.seconds_before = 0.0  # training seconds of the processes before a resume, up to their checkpoint
+
+    # What the loss reads of a batch (GAE's outputs included)
+    LOSS_KEYS = ("observation", "action", "action_log_prob", "advantage", "value_target", "state_value")
 
     def _anneal(self, update: int) -> None:
         # baselines' cliprange anneals both clips: the ratio's and the value's. TorchRL's
@@ -112,12 +116,14 @@ class PPO:
             self.gae(batch)
         n = batch.shape[1]
         rows = torch.arange(R)[:, None]
+        data = batch.select(*self.LOSS_KEYS)
         logs = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "grad_norm": 0.0}
         steps = 0
         for _ in range(c.epochs):
             order = torch.stack([torch.randperm(n, generator=g) for g in self.generators["shuffle"]])
+            shuffled = data[rows, order]  # one gather per epoch; its minibatches are slices
             for start in range(0, n, c.minibatch):
-                mb = batch[rows, order[:, start:start + c.minibatch]]
+                mb = shuffled[:, start:start + c.minibatch]
                 adv = mb["advantage"]
                 mb["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
                 out = self.loss(mb)
@@ -156,13 +162,10 @@ class PPO:
             print(f"PPO: resuming {checkpoint} after update {first} of {self.updates}", file=sys.stderr)
             self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
         left = self.updates - first
-        collector = None
         if left:
-            collector = Collector(self.env, self.collection_policy, frames_per_batch=R * c.rollout,
-                                  total_frames=R * c.rollout * left, auto_register_policy_transforms=False)
+            self.rollouts.start()
         if state is not None:
-            checkpoint_.restore(self, state)  # after the collector: its trial call of the policy drew noise
-        batches = iter(collector) if collector is not None else iter(())
+            checkpoint_.restore(self, state)
 
         def save(updates_done: int) -> None:
             checkpoint_.save(self, Path(checkpoint), updates_done, self.seconds_before + time.perf_counter() - began)
@@ -174,8 +177,7 @@ class PPO:
                   disable=not progress, leave=False) as bar, interrupt_deferred() as interrupted:
             for update in range(first, self.updates):
                 t0 = time.perf_counter()
-                with torch.no_grad():
-                    batch = next(batches)
+                batch = self.rollouts.collect(c.rollout)
                 t1 = time.perf_counter()
                 self.episodes.add(batch)
                 logs = self.update(batch, update)
@@ -195,8 +197,6 @@ class PPO:
                         print(f"PPO: checkpoint saved after update {update + 1} of {self.updates} in {checkpoint}",
                               file=sys.stderr)
                     raise KeyboardInterrupt
-        if collector is not None:
-            collector.shutdown()
         if checkpoint is not None and (state is None or left):
             save(self.updates)
         return self.episodes.returns
