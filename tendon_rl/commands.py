@@ -30,7 +30,8 @@ def check_choices(args: list[str], group: str, names) -> None:
 
 # Option groups renamed after runs were recorded, new name: old name. ``locomotion`` also
 # named the PPO task and the G2P experiment; ``walk_search`` says which. The old override
-# still works, and an identity keeps the old name, so recorded runs keep their ids.
+# still works, and an identity keeps the old name (tendon_rl.identity), so recorded runs
+# keep their ids.
 RENAMED = {"walk_search": "locomotion"}
 
 
@@ -43,11 +44,6 @@ def renamed_overrides(args: list[str], prefix: str = "") -> list[str]:
             arg = re.sub(rf"^(\+{{0,2}}|~){re.escape(prefix + old)}(?=[.=@]|$)", rf"\g<1>{prefix}{new}", arg)
         out.append(arg)
     return out
-
-
-def recorded_names(section: dict) -> dict:
-    """``section`` of an identity with renamed groups under their recorded (old) names."""
-    return {RENAMED.get(k, k): v for k, v in section.items()}
 
 
 def remove_if_empty(path: Path) -> None:

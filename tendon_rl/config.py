@@ -89,17 +89,6 @@ def _elastic(c) -> str | None:
     return None
 
 
-# Model options added after runs were recorded: at these defaults they stay out of a
-# run's identity, so the runs and experiments recorded before them keep their identity.
-NEW_MODEL_DEFAULTS = {"limit_activation": False, "spring": "two_way", "stiffness_poly": None,
-                      "series_stiffness": None}
-
-
-def model_identity(model: dict) -> dict:
-    """The ``model`` part of an identity: the options of :data:`NEW_MODEL_DEFAULTS` only when set."""
-    return {k: v for k, v in model.items() if not (k in NEW_MODEL_DEFAULTS and v == NEW_MODEL_DEFAULTS[k])}
-
-
 @dataclass
 class WandbConfig:
     """Metrics to Weights & Biases; never needs a network unless mode=online."""
@@ -127,10 +116,6 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     wandb: WandbConfig = field(default_factory=WandbConfig)
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
-
-
-# Fields that say where a run goes or how it is watched, not what it computes.
-NOT_IDENTITY = ("out", "checkpoint_s", "objective", "wandb", "hydra")
 
 
 def validate(cfg: DictConfig) -> None:

@@ -47,7 +47,7 @@ import yaml
 
 from tendon_rl import report as rp
 from tendon_rl.commands import RENAMED
-from tendon_rl.config import NOT_IDENTITY
+from tendon_rl import identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.files import write_atomic
 
@@ -56,7 +56,7 @@ COLUMNS = list(rp.REQUIRED_COLUMNS)
 #: Record fields that say which run it is, or how fast the machine was: not results.
 NOT_METRICS = ("algo", "task", "stiffness", "seed", "num_envs", "run_id", "config_hash", "timing")
 #: Config fields that are columns already, or say where a run goes / how it is watched.
-NOT_CONDITION = ("stiffness", "seed", "task", *NOT_IDENTITY)
+NOT_CONDITION = ("stiffness", "seed", "task", *identity.NOT_IDENTITY)
 #: Most panels in one figure.
 MAX_PANELS = 16
 
@@ -127,12 +127,12 @@ def find_runs(root: Path) -> tuple[list[Run], list[tuple[Path, str]], list[tuple
             dirs.add(Path(dirpath))
     runs, incomplete, duplicates, seen = [], [], [], {}
     for d in sorted(dirs):
-        path = d / "metrics.json"
+        path = d / identity.RUN_RECORD
         if not path.exists():
             incomplete.append((d, "no metrics.json (not run yet, running, failed or interrupted)"))
             continue
         try:
-            record = json.loads(path.read_text())
+            record = identity.read(path)
         except (OSError, ValueError) as e:
             incomplete.append((d, f"metrics.json is unreadable ({e})"))
             continue

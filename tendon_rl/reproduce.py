@@ -22,32 +22,26 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import json
 import os
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import hydra
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
-from tendon_rl.algos.configs import PPOConfig, WalkSearchConfig
-from tendon_rl.commands import CONFIG_DIR, check_choices, recorded_names, renamed_overrides, resolver_text
-from tendon_rl.config import model_identity
+from tendon_rl import identity as identity_
+from tendon_rl.commands import CONFIG_DIR, check_choices, renamed_overrides, resolver_text
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
-from tendon_rl.experiments.configs import AdaptationG2PConfig
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
 from tendon_rl.report import REQUIRED_COLUMNS, read_results, write_report
 
 COLUMNS = list(REQUIRED_COLUMNS)
-MANIFEST = "experiment.json"
+MANIFEST = identity_.EXPERIMENT_RECORD
 BATCHES = "batches"
-# Options that change how an experiment is computed or shown, not its numbers.
-NOT_IDENTITY = ("out", "progress", "runs", "runs_per_batch", "checkpoint_s")
 
 
 def resolve(cfg: DictConfig) -> DictConfig:
@@ -58,23 +52,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
     return cfg
 
 
-# What every experiment's identity held before each experiment had its own config: all
-# sections, at their defaults, and model.timestep. Filled in, an out written then keeps
-# its identity and resumes.
-LEGACY_IDENTITY = {"g2p": asdict(AdaptationG2PConfig()), "locomotion": asdict(WalkSearchConfig()),
-                   "ppo": asdict(PPOConfig()), "model": {"timestep": 0.01}}
-
-
 def identity(cfg: DictConfig) -> dict:
-    """What the numbers of an experiment depend on (not where they go, how many runs, or how batched)."""
-    data = recorded_names({k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items()
-                           if k not in NOT_IDENTITY})
-    data |= {k: v | data.get(k, {}) for k, v in LEGACY_IDENTITY.items()}
-    if isinstance(data.get("model"), dict):
-        data["model"] = model_identity(data["model"])
-    if EXPERIMENTS[cfg.experiment].numerics > 1:  # (absent at 1: outs written before it resume)
-        data["numerics"] = EXPERIMENTS[cfg.experiment].numerics
-    return data
+    """What the numbers of an experiment depend on (not where they go, how many runs, or how
+    batched): :func:`tendon_rl.identity.experiment`."""
+    return identity_.experiment(cfg, EXPERIMENTS[cfg.experiment].numerics)
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:
@@ -83,14 +64,15 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
     manifest = out / MANIFEST
     if manifest.exists():
         try:
-            held = json.loads(manifest.read_text())
+            held = identity_.read(manifest)
         except ValueError as e:
             raise ConfigError(f"out={out}: {MANIFEST} is unreadable ({e}); choose another out") from None
         if held.get("experiment") != cfg.experiment:
             raise ConfigError(f"out={out} holds results of experiment {held.get('experiment')!r}; "
                               f"choose another out for {cfg.experiment!r}")
-        if held.get("identity") != identity(cfg):
-            changed = sorted(k for k in identity(cfg) if held.get("identity", {}).get(k) != identity(cfg)[k])
+        held, now = held.get("identity"), identity(cfg)
+        if held != now:
+            changed = identity_.differences(held, now) if isinstance(held, dict) else []
             raise ConfigError(f"out={out} holds {cfg.experiment} results of another config (differs in: "
                               f"{', '.join(changed) or 'format'}); choose another out")
     elif (out / "results.csv").exists():
@@ -103,8 +85,8 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
     except OSError as e:
         raise ConfigError(f"out={out} is not a writable directory: {e.strerror or e}") from None
     if not manifest.exists():
-        write_atomic(manifest, json.dumps({"experiment": cfg.experiment, "identity": identity(cfg),
-                                           "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2))
+        identity_.write(manifest, {"experiment": cfg.experiment, "identity": identity(cfg),
+                                   "config": OmegaConf.to_container(cfg, resolve=True)})
 
 
 def batches(cfg: DictConfig) -> list[range]:

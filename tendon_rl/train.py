@@ -10,8 +10,6 @@ sweeps: ``python -m tendon_rl.train -m stiffness=0,7000 seed=0,1``.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import sys
 import time
 from pathlib import Path
@@ -20,10 +18,10 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from tendon_rl import algos
-from tendon_rl.commands import CONFIG_DIR, check_choices, recorded_names, remove_if_empty, renamed_overrides, resolver_text
-from tendon_rl import config
-from tendon_rl.config import NOT_IDENTITY, TrainConfig, model_identity, stiffness_text, stiffness_value
+from tendon_rl import algos, config
+from tendon_rl import identity as identity_
+from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, renamed_overrides, resolver_text
+from tendon_rl.config import TrainConfig, stiffness_text, stiffness_value
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -34,41 +32,24 @@ TIMING = ("seconds", "steps_per_second", "frames_per_second")
 
 
 def identity(cfg: DictConfig) -> dict:
-    """What a run computes: its resolved config without where it goes or how it is logged.
-
-    ``task`` is filled in with the algorithm's default, so naming the default task or
-    leaving it out is the same run."""
-    data = {}
-    for key in cfg:
-        if key not in NOT_IDENTITY:  # (not resolving hydra's node: its run dir names this id)
-            value = cfg[key]
-            data[key] = OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
-    if isinstance(data.get("model"), dict):
-        data["model"] = model_identity(data["model"])
-    if "stiffness" in data:  # (a plain list, or a number as the float it always was)
-        data["stiffness"] = stiffness_value(data["stiffness"])
-    if isinstance(data.get("algo"), dict):
-        data["algo"] = recorded_names(data["algo"])
+    """What a run computes (:func:`tendon_rl.identity.of`), with the algorithm's name and its
+    task: naming the default task or leaving it out is the same run. ``stiffness`` is a
+    plain list, or a number as the float it always was."""
     algo = algos.registry.of(cfg)
-    data["algo_name"] = algo.name
-    if data.get("task") is None:
-        data["task"] = algo.task
-    return data
+    return identity_.of(cfg, algo_name=algo.name, task=algo.task if cfg.task is None else cfg.task,
+                        stiffness=stiffness_value(cfg.stiffness))
 
 
 def config_hash(cfg: DictConfig) -> str:
-    """A digest of :func:`identity`: equal for the same run, different for any other."""
-    # (NaN and inf are named, not refused, here: the run directory is named before the
-    # config is checked, and the check gives the one-line error.)
-    text = json.dumps(identity(cfg), sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
+    """The digest of the run's identity: the ``config_hash`` of its ``metrics.json``."""
+    return identity_.digest(identity(cfg))
 
 
 def run_id(cfg: DictConfig) -> str:
     """The run's directory name: readable for the fields a sweep varies, unique by digest:
     ``<task>-k<stiffness>-s<seed>-<digest>``, a stiffness per tendon as ``k1000-2000-4000``."""
     data = identity(cfg)
-    return f"{data['task']}-k{_text(data['stiffness'])}-s{data['seed']}-{config_hash(cfg)[:10]}"
+    return f"{data['task']}-k{_text(data['stiffness'])}-s{data['seed']}-{identity_.digest(data)[:10]}"
 
 
 def _text(k) -> str:
@@ -78,25 +59,20 @@ def _text(k) -> str:
         return str(k)
 
 
-def write_json(path: Path, data) -> None:
-    """Write JSON atomically (no NaN: a value that is not a number is an error)."""
-    write_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
-
-
 def completed(run_dir: Path, digest: str) -> dict | None:
     """The record of the run in ``run_dir`` if it completed with config digest ``digest``.
 
     ``metrics.json`` is written last and atomically, so it is whole or absent; one that
     does not parse, or is another config's, does not count as complete (and is redone)."""
-    path = run_dir / "metrics.json"
+    path = run_dir / identity_.RUN_RECORD
     if not path.exists():
         return None
     try:
-        record = json.loads(path.read_text())
+        record = identity_.read(path)
     except (OSError, ValueError) as e:
         print(f"tendon_rl.train: {path} is unreadable ({e}); running again", file=sys.stderr)
         return None
-    if not isinstance(record, dict) or record.get("config_hash") != digest:
+    if record.get("config_hash") != digest:
         print(f"tendon_rl.train: {path} belongs to another config; running again", file=sys.stderr)
         return None
     return record
@@ -133,7 +109,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     timing = {"seconds": time.perf_counter() - start} | {k: metrics.pop(k) for k in TIMING if k in metrics}
     record = {"algo": algo.name, "task": cfg.task, "stiffness": stiffness_value(cfg.stiffness), "seed": cfg.seed,
               "run_id": run_id(cfg), "config_hash": digest, **metrics, "timing": timing}
-    write_json(run_dir / "metrics.json", record)
+    identity_.write(run_dir / identity_.RUN_RECORD, record)
     return record
 
 

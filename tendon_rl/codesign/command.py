@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
 from tendon_rl.commands import CONFIG_DIR, resolver_text
-from tendon_rl.config import model_identity
+from tendon_rl.identity import model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic

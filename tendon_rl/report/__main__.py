@@ -7,27 +7,24 @@ experiment was run with."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
+from tendon_rl import identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.report.document import write_report
 from tendon_rl.report.schema import read_results
 
-MANIFEST = "experiment.json"
-
-
 def recorded_config(results: Path) -> dict:
     """The ``config`` of the ``experiment.json`` beside ``results``; {} if there is none."""
-    path = Path(results).parent / MANIFEST
+    path = Path(results).parent / identity.EXPERIMENT_RECORD
     if not path.exists():
         return {}
     try:
-        config = json.loads(path.read_text()).get("config", {})
-    except (OSError, ValueError, AttributeError) as e:
+        config = identity.read(path).get("config", {})
+    except (OSError, ValueError) as e:
         raise ValueError(f"{path} is not a readable experiment record ({e})") from None
     return config if isinstance(config, dict) else {}
 

@@ -7,12 +7,11 @@ half-used.
 
 from __future__ import annotations
 
-from dataclasses import asdict, is_dataclass
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 
+from tendon_rl import identity as identity_
 from tendon_rl.errors import ConfigError
 from tendon_rl.files import atomic_path
 
@@ -24,9 +23,9 @@ class CheckpointError(ConfigError):
 
 
 def identity(ppo) -> dict:
-    """What a checkpoint must match to be resumed by ``ppo``."""
-    cfg = asdict(ppo.cfg) if is_dataclass(ppo.cfg) else OmegaConf.to_container(ppo.cfg, resolve=True)
-    return {"config": cfg, "seeds": [int(s) for s in ppo.seeds], "stiffness": ppo.env.base_env.stiffness.tolist()}
+    """What a checkpoint must match to be resumed by ``ppo`` (:func:`tendon_rl.identity.of`)."""
+    return identity_.of({"config": ppo.cfg, "seeds": [int(s) for s in ppo.seeds],
+                         "stiffness": ppo.env.base_env.stiffness.tolist()})
 
 
 def state_dict(ppo, update: int, seconds: float) -> dict:
@@ -53,9 +52,11 @@ def load(ppo, path: Path) -> dict:
     except Exception as e:  # truncated, corrupted or foreign: never half-used
         raise CheckpointError(f"{path} is not a readable checkpoint ({type(e).__name__}: {e}); "
                               "delete it to start this training over") from None
-    if state["identity"] != identity(ppo):
-        raise CheckpointError(f"{path} is the checkpoint of another training (config, seeds or stiffness "
-                              "differ); delete it or choose another output directory")
+    held, now = state.get("identity"), identity(ppo)
+    if held != now:
+        changed = identity_.differences(held, now) if isinstance(held, dict) else ["format"]
+        raise CheckpointError(f"{path} is the checkpoint of another training (differs in: {', '.join(changed)}); "
+                              "delete it or choose another output directory")
     return state
 
 
