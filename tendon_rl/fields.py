@@ -165,3 +165,26 @@ def _yaml(value) -> str:
     if isinstance(value, Sequence) and not isinstance(value, str):
         return "[" + ",".join(_yaml(v) for v in value) + "]"
     return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def outline(config: type, base: type | None = None) -> list[str]:
+    """The fields ``config`` has and ``base`` has not, for ``--help``'s list of configs: a
+    field by name, a nested config as ``name.*``, with the fields its config adds to the one
+    it extends (``g2p.* (with its own g2p.adaptation_refinements)``)."""
+    hints, had = _hints(config), _names(base)
+    shown = []
+    for f in dataclasses.fields(config):
+        if f.name in had:
+            continue
+        sub = hints.get(f.name)
+        if not dataclasses.is_dataclass(sub):
+            shown.append(f.name)
+            continue
+        parent = next((b for b in sub.__mro__[1:] if dataclasses.is_dataclass(b)), None)
+        added = [f"{f.name}.{n}" for n in _names(sub) if n not in _names(parent)] if parent else []
+        shown.append(f"{f.name}.*" + (f" (with its own {', '.join(added)})" if added else ""))
+    return shown
+
+
+def _names(config: type | None) -> list[str]:
+    return [] if config is None else [f.name for f in dataclasses.fields(config)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from collections.abc import Iterator
@@ -22,6 +23,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        with open(tmp, "rb") as fh:  # on disk before it is the result, whoever wrote it
+            os.fsync(fh.fileno())
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
@@ -35,7 +38,14 @@ def _umask() -> int:
 
 def write_atomic(path: str | os.PathLike, data: bytes | str) -> None:
     """Write ``data`` (text as UTF-8) to ``path`` atomically, synced to disk."""
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        fh.write(data.encode() if isinstance(data, str) else data)
-        fh.flush()
-        os.fsync(fh.fileno())
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data.encode() if isinstance(data, str) else data)
+
+
+def write_figure(path: str | os.PathLike, fig, **savefig) -> None:
+    """Write the matplotlib figure ``fig`` to ``path`` as a PNG (``savefig``: its options,
+    e.g. ``dpi``), atomically: it is drawn in memory first, so a figure that fails to
+    draw leaves ``path`` as it was."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", **savefig)
+    write_atomic(path, buf.getvalue())

@@ -35,7 +35,8 @@ from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, renamed_overrides, resolver_text
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
-from tendon_rl.fields import check, describe
+from tendon_rl.experiments.configs import ExperimentConfig
+from tendon_rl.fields import check, describe, outline
 from tendon_rl.files import write_atomic
 from tendon_rl.report import REQUIRED_COLUMNS, read_results, write_report
 
@@ -156,11 +157,15 @@ def reproduce(cfg: DictConfig) -> pd.DataFrame:
 
 
 def help_text(root: DictConfig) -> str:
-    """``--help``: the experiments, then every field of the chosen one with its documentation."""
+    """``--help``: the experiments and what each one has, then every field of the chosen one."""
     lines = ["python -m tendon_rl.reproduce [experiment=NAME] [OVERRIDE ...]   (--cfg job: the composed config)",
-             "", "Experiments (experiment=NAME):"]
-    lines += [f"  {e.name:<16} {e.figure}: {e.config.__doc__.split(':', 1)[1].strip()}" for e in EXPERIMENTS.values()]
-    lines += ["", f"Fields of experiment={root.experiment} (name=value now, what it is [unit]; what is allowed):"]
+             "", "Experiments (experiment=NAME picks one; experiment=NAME --help shows NAME's fields):"]
+    for e in EXPERIMENTS.values():
+        own = ", ".join(["the common ones", *outline(e.config, ExperimentConfig)])
+        lines += [f"  {e.name:<16} {e.figure}: {e.config.__doc__.split(':', 1)[1].strip()}",
+                  f"  {'':<16} fields: {own}"]
+    lines += [f"Common fields: {', '.join(outline(ExperimentConfig))}", "",
+              f"Fields of experiment={root.experiment} (name=value now, what it is [unit]; what is allowed):"]
     lines += describe(EXPERIMENTS[root.experiment].config, values=root)
     return "\n".join(lines)
 

@@ -147,11 +147,17 @@ def objective_value(record: dict, path: str) -> float:
 
 
 def help_text(root: DictConfig) -> str:
-    """``--help``: the algorithms, then every field of this config with its documentation."""
+    """``--help``: the algorithms, then every field of this config (the chosen algorithm's
+    options included) with its documentation."""
     algo = algos.registry.of(root)
     lines = ["python -m tendon_rl.train [OVERRIDE ...]   (-m: a sweep; --cfg job: the composed config)", "",
-             f"algo=NAME picks the algorithm: {', '.join(algos.names())} (now: {algo.name}; its default "
-             f"task: {algo.task}).", "", "Fields (name=value now, what it is [unit]; what is allowed):"]
+             "Algorithms (algo=NAME picks one; algo=NAME --help shows NAME's fields, algo.*):"]
+    for name in algos.names():
+        a = algos.registry.get(name)
+        doc = " ".join((a.config.__doc__ or "").split())
+        doc = "" if doc.startswith(f"{a.config.__name__}(") else f"{doc} "  # (a dataclass's own: its signature)
+        lines.append(f"  {name:<8} {doc}Default task: {a.task}.")
+    lines += ["", f"Fields of algo={algo.name} (name=value now, what it is [unit]; what is allowed):"]
     lines += describe(TrainConfig, values=root)
     return "\n".join(lines)
 

@@ -4,6 +4,7 @@ configs, as the command line gives them, and the train command run as a user run
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
@@ -36,6 +37,16 @@ def cli(run_dir, *args):
     env = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled")
     return subprocess.run([sys.executable, "-m", "tendon_rl.train", f"hydra.run.dir={run_dir}", *args],
                           check=False, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+
+
+@contextmanager
+def umask(mask):
+    """The process's umask set to ``mask`` for the block (files a run writes should follow it)."""
+    before = os.umask(mask)
+    try:
+        yield
+    finally:
+        os.umask(before)
 
 
 def mj_rollout(m, ctrl, edit=None):

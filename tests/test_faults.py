@@ -80,6 +80,20 @@ def test_a_full_disk_stops_with_a_message_and_leaves_no_partial_file(tmp_path):
     assert (tmp_path / "report.md").exists() and (tmp_path / "fig3_rmse.png").exists()
 
 
+def test_a_figure_that_fails_half_written_leaves_the_file_as_it_was(tmp_path):
+    """Every PNG (G2P's, PPO's, the report's) goes through write_figure: a write that fails
+    half-way (a full disk) leaves the file as it was and no temporary file."""
+    path = tmp_path / "fig.png"
+    path.write_bytes(b"the figure before")
+    script = ("import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot as plt, sys; "
+              "from tendon_rl.files import write_figure; fig, ax = plt.subplots(); ax.plot(range(100)); "
+              "write_figure(sys.argv[1], fig, dpi=100)")
+    p = subprocess.run([sys.executable, "-c", script, str(path)], cwd=ROOT, env=ENV, text=True, capture_output=True,
+                       timeout=120, preexec_fn=_file_size_limit(4000))  # a PNG of it is ~20 kB
+    assert p.returncode == 1 and "File too large" in p.stderr
+    assert path.read_bytes() == b"the figure before" and [f.name for f in tmp_path.iterdir()] == ["fig.png"]
+
+
 def test_an_out_holding_another_config_is_refused_and_more_runs_reuse_the_finished_ones(tmp_path):
     base = ["experiment=stiffness_sweep", "stiffness=[0]", "runs_per_batch=1", f"out={tmp_path}", *TINY_G2P]
     reproduce(config_of(*base, "runs=2"))

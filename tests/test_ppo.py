@@ -1,5 +1,7 @@
 """PPO from TorchRL parts, many runs at once: the pieces and the independence of runs."""
 
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 import torch
@@ -75,7 +77,11 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path):
 def test_a_damaged_or_foreign_checkpoint_is_refused(tmp_path):
     ckpt = tmp_path / "checkpoint.pt"
     PPO(SHORT, [0.0], [0]).train(progress=False, checkpoint=ckpt)
-    with pytest.raises(CheckpointError, match="checkpoint of another training"):
+    # What a checkpoint names, as written before tendon_rl.identity (so they still resume):
+    # the config's fields, the seeds and the stiffness of each simulation.
+    assert torch.load(ckpt, weights_only=False)["identity"] == {"config": asdict(SHORT), "seeds": [0],
+                                                                 "stiffness": [0.0]}
+    with pytest.raises(CheckpointError, match=r"checkpoint of another training \(differs in: seeds\)"):
         PPO(SHORT, [0.0], [1]).train(progress=False, checkpoint=ckpt)
     ckpt.write_bytes(ckpt.read_bytes()[:1000])  # truncated
     with pytest.raises(CheckpointError, match=r"checkpoint.pt is not a readable checkpoint .*delete it"):

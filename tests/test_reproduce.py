@@ -19,12 +19,18 @@ TINY = ["g2p.babbling_samples=800", "g2p.epochs=2", "g2p.refine_epochs=1", "g2p.
         "progress=false"]
 
 
-from helpers import reproduce_config as config  # noqa: E402
+from helpers import reproduce_config as config, umask  # noqa: E402
 
 
 def test_stiffness_sweep_writes_tidy_results_figures_and_report(tmp_path):
     out = tmp_path / "sweep"
-    reproduce(config("experiment=stiffness_sweep", "runs=2", "stiffness=[0,7000,20000]", f"out={out}", *TINY))
+    with umask(0o027):
+        reproduce(config("experiment=stiffness_sweep", "runs=2", "stiffness=[0,7000,20000]", f"out={out}", *TINY))
+    # Every file written (CSV, digests, JSON, PNG, Markdown) has the user's mode, and no temporary is left.
+    written = {p.relative_to(out).as_posix(): oct(p.stat().st_mode & 0o777) for p in out.rglob("*") if p.is_file()}
+    assert {"results.csv", "experiment.json", "report.md", "fig3_rmse.png", "batches/runs-00000-00001.csv",
+            "batches/runs-00000-00001.sha256"} <= set(written)
+    assert set(written.values()) == {"0o640"} and not [n for n in written if n.endswith(".tmp")]
     df = read_results(out / "results.csv")
     assert list(pd.read_csv(out / "results.csv").columns) == COLUMNS
     assert set(df.stiffness) == {0.0, 7000.0, 20000.0} and set(df.run) == {0, 1}

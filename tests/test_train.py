@@ -10,7 +10,7 @@ from tendon_rl import algos
 from tendon_rl.errors import ConfigError
 from tendon_rl.train import run, validate
 
-from helpers import cli, config  # noqa: E402
+from helpers import cli, config, umask  # noqa: E402
 
 
 
@@ -102,18 +102,31 @@ def test_help_documents_every_field_with_its_unit():
 
     from helpers import ROOT
 
-    for command, args in (("tendon_rl.train", ["algo=ppo"]), ("tendon_rl.reproduce", [])):
+    for command, args in (("tendon_rl.train", ["algo=ppo"]), ("tendon_rl.reproduce", ["experiment=adaptation"])):
         p = subprocess.run([sys.executable, "-m", command, *args, "--help"], capture_output=True, text=True,
                            cwd=ROOT, timeout=120)
         assert p.returncode == 0, p.stderr
-        fields = dict(line.split(None, 1) for line in p.stdout.splitlines() if line.startswith("  "))
+        lines = p.stdout.splitlines()
+        fields = dict(line.split(None, 1) for line in lines if line.startswith("  "))
         if command == "tendon_rl.train":
             assert fields["stiffness=0"].startswith("parallel tendon stiffness K [N/m]")
             assert fields["algo.rollout=256"].startswith("steps per run between updates")
             assert "[steps]; an integer >= 1" in fields["algo.rollout=256"]
+            # every algorithm, with its default task; the chosen one's fields only
+            assert {"g2p", "ppo", "random", "sac"} <= set(fields) and fields["g2p"].endswith("Default task: air.")
+            assert "algo=NAME --help shows NAME's fields" in p.stdout and "Fields of algo=ppo" in p.stdout
+            assert not [f for f in fields if f.startswith("algo.p_jump=")]  # random's and g2p's, not ppo's
         else:
             assert {"stiffness_sweep", "adaptation", "locomotion_g2p", "locomotion_ppo"} <= set(fields)
             assert fields["g2p.babbling_samples=18000"].endswith("[samples]; an integer >= 1")
+            # every experiment with what it has; the chosen experiment's own fields, not another's
+            listed = [line.split("fields: ", 1)[1] for line in lines if line.strip().startswith("fields: ")]
+            assert listed == ["the common ones, g2p.*", "the common ones, g2p.* (with its own "
+                              "g2p.adaptation_refinements)", "the common ones, g2p.*, walk_search.*",
+                              "the common ones, checkpoint_s, ppo.*"]
+            assert "experiment=NAME --help shows NAME's fields" in p.stdout
+            assert fields["g2p.adaptation_refinements=5"].startswith("refinement rounds after the change")
+            assert not [f for f in fields if f.startswith(("ppo.", "walk_search.", "checkpoint_s"))]
         assert all(doc.strip() for doc in fields.values())  # every field says what it is
 
 
@@ -132,7 +145,12 @@ def test_g2p_run_writes_rmses_figures_and_rerun_recordings(tmp_path):
 
     cfg = config("algo=g2p", "stiffness=7000", "seed=0", "algo.babbling_samples=800", "algo.epochs=2",
                  "algo.attempt_samples=300")
-    record = run(cfg, tmp_path)
+    with umask(0o027):
+        record = run(cfg, tmp_path)
+    # Every file the run wrote (JSON, YAML, PNG, .rrd) is whole and has the user's mode.
+    assert {p.name: oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()} == {
+        name: "0o640" for name in ("metrics.json", "config.yaml", "training_mse.png", "attempt_cyclical.png",
+                                   "attempt_p2p.png", "attempt_cyclical.rrd", "attempt_p2p.rrd")}
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics == record and metrics["algo"] == "g2p" and len(metrics["train_mse"]) == 2
     assert metrics["task"] == "air" and metrics["run_id"].startswith("air-k7000-s0-")  # what the run did

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Sequence
 
-from tendon_rl.files import write_atomic
+from tendon_rl.files import write_figure
 
 
 def pyplot():
@@ -26,10 +25,10 @@ def save_fig(fig, path: Path) -> Path:
     """Write ``fig`` to ``path`` as a PNG, whole or not at all, and close it."""
     import matplotlib.pyplot as plt
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    write_atomic(path, buf.getvalue())
+    try:
+        write_figure(path, fig, dpi=120, bbox_inches="tight")
+    finally:
+        plt.close(fig)
     return path
 
 

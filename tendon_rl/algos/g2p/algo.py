@@ -25,13 +25,16 @@ from tendon_rl.algos.g2p.core import G2P  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.config import stiffness_text, stiffness_value  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
-from tendon_rl.files import atomic_path  # noqa: E402
+from tendon_rl.files import write_figure  # noqa: E402
 from tendon_rl.targets import JOINT_NAMES, p2p_target  # noqa: E402
 
 
 def _save(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:  # whole or not at all, as every result
-        fig.savefig(tmp, dpi=120, format="png")
+    """Write ``fig`` as a PNG, whole or not at all, and close it."""
+    try:
+        write_figure(path, fig, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
@@ -43,7 +46,6 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
     ax.legend()
     fig.tight_layout()
     _save(fig, run_dir / "training_mse.png")
-    plt.close(fig)
     for task, rec in attempts.items():
         fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
         t = np.arange(rec["joint_pos"].shape[1]) * dt
@@ -56,7 +58,6 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
         axes[0].set_title(f"{task} attempt")
         fig.tight_layout()
         _save(fig, run_dir / f"attempt_{task}.png")
-        plt.close(fig)
 
 
 def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:

@@ -16,7 +16,7 @@ import torch
 from tendon_rl.algos.common import logger
 from tendon_rl.algos.ppo.trainer import PPO
 from tendon_rl.config import stiffness_text, stiffness_value
-from tendon_rl.files import atomic_path
+from tendon_rl.files import write_figure
 
 
 def evaluate(ppo: PPO) -> dict[str, np.ndarray]:
@@ -46,9 +46,10 @@ def learning_curve(path: Path, displacement_m: list[float], diverged: list[bool]
         ax.legend()
     ax.set(xlabel="episode", ylabel="chassis displacement (m)", title=title)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
-    plt.close(fig)
+    try:
+        write_figure(path, fig, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def run(cfg, run_dir: Path) -> dict:
