@@ -118,6 +118,11 @@ class TrainConfig:
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
 
 
+# Fields that say where a run goes or how it is watched (objective: the number a sweeper
+# reads from its record), not what it computes.
+NOT_IDENTITY = ("out", "checkpoint_s", "objective", "wandb", "hydra")
+
+
 def validate(cfg: DictConfig) -> None:
     """Raise :class:`~tendon_rl.errors.ConfigError` naming the first field of the whole
     config (the algorithm's options too) whose value is not allowed; the task is the

@@ -48,6 +48,7 @@ import yaml
 from tendon_rl import report as rp
 from tendon_rl.commands import RENAMED
 from tendon_rl import identity
+from tendon_rl.config import NOT_IDENTITY
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.files import write_atomic
 
@@ -56,7 +57,7 @@ COLUMNS = list(rp.REQUIRED_COLUMNS)
 #: Record fields that say which run it is, or how fast the machine was: not results.
 NOT_METRICS = ("algo", "task", "stiffness", "seed", "num_envs", "run_id", "config_hash", "timing")
 #: Config fields that are columns already, or say where a run goes / how it is watched.
-NOT_CONDITION = ("stiffness", "seed", "task", *identity.NOT_IDENTITY)
+NOT_CONDITION = ("stiffness", "seed", "task", *NOT_IDENTITY)
 #: Most panels in one figure.
 MAX_PANELS = 16
 

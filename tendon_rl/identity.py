@@ -1,10 +1,10 @@
 """What a run computes, named once: its identity, the identity's digest, and its record on disk.
 
 - :func:`of`: a config (Hydra's ``DictConfig``, a dataclass or a dict of them) as plain
-  data, without the fields that say where output goes or how it is watched
-  (:data:`NOT_IDENTITY`), and with the compatibility rules below, so that what was
-  recorded before keeps its identity. ``train``'s run, ``reproduce``'s experiment out
-  (:func:`experiment`) and a PPO checkpoint are all named this way.
+  data, without the fields that say where output goes or how it is watched, and with the
+  compatibility rules below, so that what was recorded before keeps its identity.
+  ``train``'s run, ``reproduce``'s experiment out (:func:`experiment`), a ``codesign``
+  search and a PPO checkpoint are all named this way.
 - :func:`digest`: the sha256 of an identity's canonical JSON. ``train`` names a run
   directory by it, and ``metrics.json`` holds it.
 - :func:`differences`: the parts in which a recorded identity is another config's, for the
@@ -28,28 +28,24 @@ from tendon_rl.files import write_atomic
 RUN_RECORD = "metrics.json"  # train: a run's record, written last, so a run is complete when it is there
 EXPERIMENT_RECORD = "experiment.json"  # reproduce: what an out holds (experiment, identity, config)
 
-# Fields that say where output goes, how it is watched or reported to a sweeper (train's
-# objective), or how many independent runs there are and how they are batched: not what
-# a run computes.
-NOT_IDENTITY = ("out", "checkpoint_s", "objective", "wandb", "hydra", "progress", "runs", "runs_per_batch")
-
-
-def of(cfg, **extra) -> dict:
-    """The identity of ``cfg``: its fields but :data:`NOT_IDENTITY`, resolved to plain data,
-    under their recorded names, with ``extra`` set (what the config leaves implicit)."""
+def of(cfg, ignore=(), **extra) -> dict:
+    """The identity of ``cfg``: its fields but those in ``ignore`` (the ones that say where
+    output goes or how it is watched: each command's config names its own, as what is
+    not identity in one, ``runs`` say, is in another), resolved to plain data, under their
+    recorded names, with ``extra`` set (what the config leaves implicit)."""
     # (Key by key: resolving Hydra's own node would need the run directory this names.)
     names = [f.name for f in fields(cfg)] if is_dataclass(cfg) else list(cfg)
-    data = {k: _plain(getattr(cfg, k) if is_dataclass(cfg) else cfg[k]) for k in names if k not in NOT_IDENTITY}
+    data = {k: _plain(getattr(cfg, k) if is_dataclass(cfg) else cfg[k]) for k in names if k not in ignore}
     data = _recorded_names(data)
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
     return data | extra
 
 
-def experiment(cfg, numerics: int) -> dict:
-    """The identity of a ``reproduce`` experiment (``cfg.experiment``) whose numbers are at
-    version ``numerics`` (:class:`tendon_rl.experiments.Experiment`)."""
-    data = of(cfg)
+def experiment(cfg, ignore, numerics: int) -> dict:
+    """The identity of a ``reproduce`` experiment (``cfg.experiment``, ``ignore`` as in
+    :func:`of`) whose numbers are at version ``numerics`` (:class:`tendon_rl.experiments.Experiment`)."""
+    data = of(cfg, ignore)
     data |= {k: v | data.get(k, {}) for k, v in EXPERIMENT_SECTIONS_BEFORE.items()}
     if numerics > 1:  # (absent at 1: outs written before numbers had versions resume)
         data["numerics"] = numerics

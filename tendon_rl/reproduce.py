@@ -43,6 +43,8 @@ from tendon_rl.report import REQUIRED_COLUMNS, read_results, write_report
 COLUMNS = list(REQUIRED_COLUMNS)
 MANIFEST = identity_.EXPERIMENT_RECORD
 BATCHES = "batches"
+# Options that change how an experiment is computed or shown, not its numbers.
+NOT_IDENTITY = ("out", "progress", "runs", "runs_per_batch", "checkpoint_s")
 
 
 def resolve(cfg: DictConfig) -> DictConfig:
@@ -56,7 +58,7 @@ def resolve(cfg: DictConfig) -> DictConfig:
 def identity(cfg: DictConfig) -> dict:
     """What the numbers of an experiment depend on (not where they go, how many runs, or how
     batched): :func:`tendon_rl.identity.experiment`."""
-    return identity_.experiment(cfg, EXPERIMENTS[cfg.experiment].numerics)
+    return identity_.experiment(cfg, NOT_IDENTITY, EXPERIMENTS[cfg.experiment].numerics)
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:

@@ -21,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl import algos, config
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, renamed_overrides, resolver_text
-from tendon_rl.config import TrainConfig, stiffness_text, stiffness_value
+from tendon_rl.config import NOT_IDENTITY, TrainConfig, stiffness_text, stiffness_value
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -36,8 +36,8 @@ def identity(cfg: DictConfig) -> dict:
     task: naming the default task or leaving it out is the same run. ``stiffness`` is a
     plain list, or a number as the float it always was."""
     algo = algos.registry.of(cfg)
-    return identity_.of(cfg, algo_name=algo.name, task=algo.task if cfg.task is None else cfg.task,
-                        stiffness=stiffness_value(cfg.stiffness))
+    return identity_.of(cfg, NOT_IDENTITY, algo_name=algo.name,
+                        task=algo.task if cfg.task is None else cfg.task, stiffness=stiffness_value(cfg.stiffness))
 
 
 def config_hash(cfg: DictConfig) -> str:

@@ -21,8 +21,8 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
+from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, resolver_text
-from tendon_rl.identity import model_identity
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
@@ -43,12 +43,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
 
 
 def identity(cfg: DictConfig) -> dict:
-    """What a search's numbers depend on (not where it goes or how it is shown)."""
-    data = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in NOT_IDENTITY}
-    data["model"] = model_identity(data["model"])
-    if data["objective"] != "walk":
-        del data["walk_search"]  # (unused in the air)
-    return data
+    """What a search's numbers depend on (not where it goes or how it is shown):
+    :func:`tendon_rl.identity.of`; ``walk_search`` only for ``objective=walk`` (unused in the air)."""
+    unused = () if cfg.objective == "walk" else ("walk_search",)
+    return identity_.of(cfg, (*NOT_IDENTITY, *unused))
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:
@@ -57,10 +55,10 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
     manifest = out / MANIFEST
     if manifest.exists():
         try:
-            held = json.loads(manifest.read_text()).get("identity", {})
-        except (ValueError, AttributeError) as e:
+            held = identity_.read(manifest).get("identity", {})
+        except ValueError as e:
             raise ConfigError(f"out={out}: {MANIFEST} is unreadable ({e}); choose another out") from None
-        changed = sorted(k for k in set(held) | set(identity(cfg)) if held.get(k) != identity(cfg).get(k))
+        changed = identity_.differences(held, identity(cfg)) if isinstance(held, dict) else ["format"]
         if changed:
             raise ConfigError(f"out={out} holds a search of another config (differs in: {', '.join(changed)}); "
                               "choose another out, or the same config to resume it")
@@ -74,8 +72,8 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
     except OSError as e:
         raise ConfigError(f"out={out} is not a writable directory: {e.strerror or e}") from None
     if not manifest.exists():
-        write_atomic(manifest, json.dumps({"command": "codesign", "identity": identity(cfg),
-                                           "config": OmegaConf.to_container(cfg, resolve=True)}, indent=2))
+        identity_.write(manifest, {"command": "codesign", "identity": identity(cfg),
+                                   "config": OmegaConf.to_container(cfg, resolve=True)})
 
 
 def _load_state(out: Path) -> dict | None:
@@ -199,7 +197,7 @@ def codesign(cfg: DictConfig) -> dict:
     write_atomic(out / "results.csv", results.to_csv(index=False))
     results = read_results(out / "results.csv")
     summary = summarize(results, cfg)
-    write_atomic(out / "summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    identity_.write(out / "summary.json", summary)
     write_report(out, results, summary, json.loads((out / TIMING).read_text()), cfg)
     h = summary["heldout"]
     what = "walk success rate" if cfg.objective == "walk" else f"{cfg.objective} RMSE (rad)"
