@@ -102,6 +102,8 @@ def test_help_documents_every_field_with_its_unit():
 
     from helpers import ROOT
 
+    from tendon_rl.experiments import EXPERIMENTS
+
     for command, args in (("tendon_rl.train", ["algo=ppo"]), ("tendon_rl.reproduce", ["experiment=adaptation"])):
         p = subprocess.run([sys.executable, "-m", command, *args, "--help"], capture_output=True, text=True,
                            cwd=ROOT, timeout=120)
@@ -121,9 +123,9 @@ def test_help_documents_every_field_with_its_unit():
             assert fields["g2p.babbling_samples=18000"].endswith("[samples]; an integer >= 1")
             # every experiment with what it has; the chosen experiment's own fields, not another's
             listed = [line.split("fields: ", 1)[1] for line in lines if line.strip().startswith("fields: ")]
-            assert listed == ["the common ones, g2p.*", "the common ones, g2p.* (with its own "
-                              "g2p.adaptation_refinements)", "the common ones, g2p.*, walk_search.*",
-                              "the common ones, checkpoint_s, ppo.*"]
+            assert len(listed) == len(EXPERIMENTS) and listed[:4] == [
+                "the common ones, g2p.*", "the common ones, g2p.* (with its own g2p.adaptation_refinements)",
+                "the common ones, g2p.*, walk_search.*", "the common ones, checkpoint_s, ppo.*"]
             assert "experiment=NAME --help shows NAME's fields" in p.stdout
             assert fields["g2p.adaptation_refinements=5"].startswith("refinement rounds after the change")
             assert not [f for f in fields if f.startswith(("ppo.", "walk_search.", "checkpoint_s"))]
