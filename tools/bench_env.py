@@ -16,7 +16,10 @@ Then the gymnasium vector env at N = 64, the same way in pairs: ``gymnasium.make
 with ``vectorization_mode="vector_entry_point"`` (tendon_rl.envs.vector: one
 ``mujoco.batch``) against ``vectorization_mode="sync"`` (gymnasium's SyncVectorEnv of 64
 single envs), each stepped with the same random activations; prints
-``vector/sync@64: X`` (the target is >= 3) and, last, ``ratio@256: X``.
+``vector/sync@64: X`` (the target is >= 3); then raw stepping as the env steps (one
+MjData per simulation and the velocity stage after each step, which current tendon
+observations need) against plain raw stepping, ``current/raw@256: X``, the most the
+env can reach; and, last, ``ratio@256: X``.
 
     python tools/bench_env.py [--repeats 5] [--samples 40000] [--gymnasium-only]
 """
@@ -30,6 +33,7 @@ import time
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import gymnasium  # noqa: E402
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from mujoco import batch as mjbatch  # noqa: E402
@@ -49,17 +53,20 @@ def env_rate(n: int, steps: int) -> float:
     return n * steps / (time.perf_counter() - t)
 
 
-def raw_rate(n: int, steps: int, nthread: int) -> float:
-    sim = mjbatch.Batch(make_model(VARIANT, K), n, nthread=nthread)
+def raw_rate(n: int, steps: int, nthread: int, current: bool = False) -> float:
+    """Raw stepping; ``current``: as the env steps (one MjData per simulation, and the
+    velocity stage after each step, so that tendon lengths and forces are the new state's)."""
+    sim = mjbatch.Batch(make_model(VARIANT, K), n, nthread=nthread, persistent=current)
+    stage = mujoco.mjtStage.mjSTAGE_VEL.value if current else mujoco.mjtStage.mjSTAGE_NONE.value
     ctrl = sim.bind("ctrl")
     rng = np.random.default_rng(0)
     for _ in range(10):
         ctrl[:] = rng.random((n, 3))
-        sim.step()
+        sim.step(stage=stage)
     t = time.perf_counter()
     for _ in range(steps):
         ctrl[:] = rng.random((n, 3))
-        sim.step()
+        sim.step(stage=stage)
     return n * steps / (time.perf_counter() - t)
 
 
@@ -104,6 +111,12 @@ def main() -> None:
           f"(pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
     print(f"vector/sync@{n}: {np.median(pairs[:, 0] / pairs[:, 1]):.3f}")
     if ratio:
+        # What current observations cost in physics alone: the ceiling of ratio@256.
+        n, steps = 256, max(100, args.samples // 256)
+        pairs = np.array([(raw_rate(n, steps, min(n, cpus), current=True), raw_rate(n, steps, min(n, cpus)))
+                          for _ in range(args.repeats)])
+        print(f"current/raw@256: {np.median(pairs[:, 0] / pairs[:, 1]):.3f} (raw stepping with the env's "
+              f"persistent data and velocity stage: the most ratio@256 can be)")
         print(f"ratio@256: {ratio[256]:.3f}")
 
 

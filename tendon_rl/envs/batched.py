@@ -302,11 +302,13 @@ class TendonLegEnv(EnvBase):
         x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
         s["ctrl"][:] = action
         self.sim.step(nstep=self.task.n_sub_steps, stage=_VEL)
-        self._steps += 1
+        # In place: assigning an attribute of a TorchRL EnvBase goes through its
+        # __setattr__, which cost more than the rest of a one-simulation step.
+        np.add(self._steps, 1, out=self._steps)
         warnings = T.warning_count(self.sim.warning)
         diverged = T.diverged(self.layout, s["qpos"], s["qvel"], warnings > self._warnings)
-        self._warnings = warnings
-        self._diverged |= diverged
+        self._warnings[:] = warnings
+        np.logical_or(self._diverged, diverged, out=self._diverged)
         obs = self._observation()
         target_now = None if self._targets is None else self._target_at(self._steps - 1)
         reward = self.task.reward(x_before, obs, target_now, self.control_dt)

@@ -17,7 +17,7 @@ import torch
 from tensordict import TensorDict
 from torch import distributions as D
 
-from tendon_rl.algos.ensemble import EnsembleMLP
+from tendon_rl.algos.ensemble import ACTIVATIONS, EnsembleMLP
 from tendon_rl.algos.ppo.policy import NoiseStream, StateIndependentScale
 from tendon_rl.envs import tasks as T
 
@@ -31,9 +31,9 @@ class Rollouts:
         self.env, self.mlp, self.scale, self.noise, self.keys = env, mlp, scale, noise, keys
         self.obs = None
 
-    def _observation(self, obs: dict[str, np.ndarray]) -> torch.Tensor:
+    def _observation(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         # float64 -> float32 rounds each value as the env's TensorDict does, then CatTensors
-        return torch.from_numpy(np.concatenate([obs[k] for k in self.keys], axis=1, dtype=np.float32))
+        return np.concatenate([obs[k] for k in self.keys], axis=1, dtype=np.float32)
 
     def start(self) -> None:
         """A full reset, as a collector makes when it starts: new episodes, or the state
@@ -48,32 +48,36 @@ class Rollouts:
         ``diverged``). A simulation whose episode ends starts the next one at once; its
         ``next`` observation is the end's, the following step's the new start's."""
         env, R = self.env, self.env.num_envs
-        obs = self.obs
-        observation = torch.empty(R, steps, obs.shape[-1])
-        next_observation = torch.empty_like(observation)
+        obs = self.obs.numpy()
+        observation = np.empty((R, steps, obs.shape[-1]), np.float32)
+        next_observation = np.empty_like(observation)
         actions = env.action_spec.shape[-1]
-        loc, action = torch.empty(R, steps, actions), torch.empty(R, steps, actions)
-        reward = torch.empty(R, steps, 1)
-        done = torch.empty(R, steps, 3, dtype=torch.bool)  # done, terminated, truncated
-        reward_np, done_np = reward.numpy(), done.numpy()
+        loc, action = np.empty((R, steps, actions), np.float32), np.empty((R, steps, actions), np.float32)
+        reward = np.empty((R, steps, 1), np.float32)
+        done = np.empty((R, steps, 3), bool)  # done, terminated, truncated
         with torch.no_grad():
             std = self.scale.log_std.exp()  # the parameters hold still during a rollout
+            layers = [(w.detach(), b.detach()) for w, b in zip(self.mlp.weights, self.mlp.biases)]
             for t in range(steps):
                 observation[:, t] = obs
-                mean = self.mlp(obs)
-                a = mean + std * self.noise(mean.shape)
-                loc[:, t], action[:, t] = mean, a
-                if not torch.isfinite(a).all():
-                    T.check_action(a.numpy(), clip=True)  # raises, naming the problem
-                o, r, d = env.advance(a.numpy())
+                mean = _forward(self.mlp, layers, torch.from_numpy(obs))
+                a = (mean + std * self.noise(mean.shape)).numpy()
+                loc[:, t], action[:, t] = mean.numpy(), a
+                if not np.isfinite(a).all():
+                    T.check_action(a, clip=True)  # raises, naming the problem
+                o, r, d = env.advance(a)
                 obs = self._observation(o)
                 next_observation[:, t] = obs
-                reward_np[:, t, 0], done_np[:, t] = r, d
+                reward[:, t, 0], done[:, t] = r, d
                 ended = np.flatnonzero(d[:, 0])
                 if len(ended):
                     obs = self._observation(env.restart(ended))
+            loc, action = torch.from_numpy(loc), torch.from_numpy(action)
             scale = std[:, None].expand_as(loc)
             log_prob = D.Normal(loc, scale, validate_args=False).log_prob(action).sum(-1)
+        obs = torch.from_numpy(obs)
+        done = torch.from_numpy(done)
+        observation, next_observation, reward = map(torch.from_numpy, (observation, next_observation, reward))
         self.obs = obs
         flags = done.split(1, dim=-1)
         nxt = dict(zip(("done", "terminated", "truncated"), flags), observation=next_observation, reward=reward,
@@ -81,3 +85,19 @@ class Rollouts:
         return TensorDict({"observation": observation, "action": action, "loc": loc, "scale": scale,
                            "action_log_prob": log_prob, "next": TensorDict(nxt, batch_size=[R, steps])},
                           batch_size=[R, steps])
+
+
+def _forward(mlp: EnsembleMLP, layers: list, x: torch.Tensor) -> torch.Tensor:
+    """``mlp(x)`` for ``x`` ``[E, n_in]``: its products, bias additions and activations
+    (``einsum`` computes ``bmm``), without einsum's parsing and the module's dispatch,
+    which were most of a step's network time for one run (bit for bit: tested with
+    the Collector over the actor, which calls ``mlp``)."""
+    last = len(layers) - 1
+    x = x[:, None]
+    for i, (w, b) in enumerate(layers):
+        if w.shape[-1] == 1:  # as EnsembleMLP: a product and a row sum for one output column
+            x = (x * w.transpose(1, 2)).sum(-1, keepdim=True) + b
+        else:
+            x = torch.bmm(x, w) + b
+        x = ACTIVATIONS[mlp.output if i == last else mlp.activation](x)
+    return x[:, 0]
