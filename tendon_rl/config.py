@@ -14,9 +14,11 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from tendon_rl.envs import bodies
 from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, TENDON_STIFFNESS, check_series_stiffness,
                                   check_stiffness_poly, check_tendon_stiffness)
 from tendon_rl.envs.tasks import TASKS
+from tendon_rl.errors import ConfigError
 from tendon_rl.fields import Rule, check, integer, number, one_of, option
 
 SECONDS = number(0.0, words="a finite number of seconds >= 0")
@@ -90,6 +92,40 @@ def _elastic(c) -> str | None:
 
 
 @dataclass
+class BodyConfig:
+    """The body (``body=NAME`` picks one): the paper's leg, myo-sim's elbow or fingers, or
+    ``body=mjcf body.path=FILE``. Its parts, if not named, are found from the model."""
+
+    name: str = option(bodies.DEFAULT, "the body", rule=one_of(*bodies.BODIES))
+    path: str | None = option(None, "body=mjcf: the MJCF file of a model with tendons and actuators")
+    joints: Any = option(None, "the joints tracked, by name; null: every hinge and slide joint")
+    tendons: Any = option(None, "the tendons carrying the springs, by name (one per actuator); null: those "
+                          "the actuators pull")
+    actuators: Any = option(None, "the actuators an action drives, by name; null: all")
+
+    CHECKS = (lambda c: _body(c),)
+
+
+def body_of(c):
+    """The :class:`~tendon_rl.envs.bodies.Body` a body config names."""
+    def plain(v):
+        return OmegaConf.to_container(v) if isinstance(v, ListConfig) else v
+    return bodies.get({k: plain(c[k] if isinstance(c, DictConfig) else getattr(c, k))
+                       for k in ("name", "path", "joints", "tendons", "actuators")})
+
+
+def _body(c) -> None:
+    """The body's own checks, its model's parts included (a missing part: one line); raised
+    here, as the messages name their field (body.path, body=NAME) themselves."""
+    try:
+        b = body_of(c)
+        if not b.is_leg:
+            bodies.parts(b, bodies.loaded(b))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+@dataclass
 class WandbConfig:
     """Metrics to Weights & Biases; never needs a network unless mode=online."""
 
@@ -114,6 +150,7 @@ class TrainConfig:
                                    "rmse_cyclical.mean), which the run returns (hydra/sweeper=optuna minimises "
                                    "it); null: none")
     model: ModelConfig = field(default_factory=ModelConfig)
+    body: BodyConfig = field(default_factory=BodyConfig)  # body=NAME picks one of the body group
     wandb: WandbConfig = field(default_factory=WandbConfig)
     algo: Any = MISSING  # the algorithm's own config, chosen with algo=<name>
 
@@ -131,3 +168,5 @@ def validate(cfg: DictConfig) -> None:
 
 
 ConfigStore.instance().store(name="train_schema", node=TrainConfig)
+for _name in bodies.BODIES:
+    ConfigStore.instance().store(group="body", name=_name, node=BodyConfig(name=_name))

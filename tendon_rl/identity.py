@@ -28,6 +28,10 @@ from tendon_rl.files import write_atomic
 RUN_RECORD = "metrics.json"  # train: a run's record, written last, so a run is complete when it is there
 EXPERIMENT_RECORD = "experiment.json"  # reproduce: what an out holds (experiment, identity, config)
 
+# The body config of the leg (``body=leg``, the default), left out of an identity.
+LEG_BODY = {"name": "leg", "path": None, "joints": None, "tendons": None, "actuators": None}
+
+
 def of(cfg, ignore=(), **extra) -> dict:
     """The identity of ``cfg``: its fields but those in ``ignore`` (the ones that say where
     output goes or how it is watched: each command's config names its own, as what is
@@ -39,6 +43,8 @@ def of(cfg, ignore=(), **extra) -> dict:
     data = _recorded_names(data)
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    if data.get("body") == LEG_BODY:  # the leg: as before bodies, so its runs and outs keep their identity
+        del data["body"]
     return data | extra
 
 

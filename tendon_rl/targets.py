@@ -1,6 +1,7 @@
 """Reference joint-angle trajectories of the tracking tasks, sampled at the control rate.
 
-Sample i is the posture wanted after control step i. Columns are (hip, knee), radians.
+Sample i is the posture wanted after control step i. Columns are the body's joints
+(the leg's: hip, knee), radians.
 """
 
 from __future__ import annotations
@@ -22,24 +23,39 @@ def cyclical(n_samples: int = 3000, dt: float = 0.01) -> np.ndarray:
     return np.stack([hip, knee], axis=1)
 
 
-def point_to_point(rng, n_levels: int = 10, hold: int = 300) -> np.ndarray:
-    """Point-to-point target: ``n_levels`` postures drawn uniformly, each held ``hold`` samples.
-
-    Hip in [-pi/3, pi/3], knee in [-pi/2, 0]. ``rng`` is a numpy Generator or RandomState.
-    """
-    hip = rng.uniform(-np.pi / 3, np.pi / 3, size=n_levels)
-    knee = rng.uniform(-np.pi / 2, 0.0, size=n_levels)
-    return np.repeat(np.stack([hip, knee], axis=1), hold, axis=0)
+# The share of each joint's range a sinusoidal target spans (centred in the range).
+SPAN = 0.8
+LEG_RANGES = ((-np.pi / 3, np.pi / 3), (-np.pi / 2, 0.0))  # hip, knee
 
 
-def p2p_target(seed: int, n_samples: int, levels: int, salt: int = 0) -> np.ndarray:
+def sinusoids(ranges, n_samples: int, dt: float) -> np.ndarray:
+    """The cyclical target of a body other than the leg: one sinusoid per joint at
+    :data:`CYCLICAL_FREQUENCY`, spanning the middle :data:`SPAN` of its range
+    (``ranges``: ``[n, 2]``), joint j's phase shifted by 2 pi j / n."""
+    r = np.asarray(ranges, dtype=np.float64)
+    n = len(r)
+    t = np.arange(n_samples) * dt
+    phase = 2 * np.pi * CYCLICAL_FREQUENCY * t[:, None] + 2 * np.pi * np.arange(n) / n
+    return r.mean(axis=1) + 0.5 * SPAN * (r[:, 1] - r[:, 0]) * np.sin(phase)
+
+
+def point_to_point(rng, n_levels: int = 10, hold: int = 300, ranges=LEG_RANGES) -> np.ndarray:
+    """Point-to-point target: ``n_levels`` postures drawn uniformly within each joint's
+    range (``ranges``, the leg's: hip in [-pi/3, pi/3], knee in [-pi/2, 0]), each held
+    ``hold`` samples. ``rng`` is a numpy Generator or RandomState."""
+    levels = [rng.uniform(lo, hi, size=n_levels) for lo, hi in ranges]
+    return np.repeat(np.stack(levels, axis=1), hold, axis=0)
+
+
+def p2p_target(seed: int, n_samples: int, levels: int, salt: int = 0, ranges=LEG_RANGES) -> np.ndarray:
     """The point-to-point target of a G2P run seeded ``seed`` (``salt`` tells apart several per run)."""
     rng = np.random.default_rng([seed, seeding.TARGETS, salt])
-    return point_to_point(rng, n_levels=levels, hold=n_samples // levels)
+    return point_to_point(rng, n_levels=levels, hold=n_samples // levels, ranges=ranges)
 
 
 def kinematics(angles: np.ndarray, dt: float = 0.01) -> np.ndarray:
-    """The 6-vector per sample (q, dq, ddq of hip, then of knee) of ``[..., T, 2]`` angles.
+    """The 3n-vector per sample (q, dq, ddq of the first joint, then of the next: the leg's
+    hip, then knee) of ``[..., T, n]`` angles.
 
     Velocity and acceleration are central finite differences of the angle trace
     (one-sided at the ends, as ``numpy.gradient``), not the simulator's qvel/qacc.
@@ -47,11 +63,11 @@ def kinematics(angles: np.ndarray, dt: float = 0.01) -> np.ndarray:
     q = np.asarray(angles, dtype=np.float64)
     dq = np.gradient(q, dt, axis=-2)
     ddq = np.gradient(dq, dt, axis=-2)
-    return np.stack([q[..., 0], dq[..., 0], ddq[..., 0], q[..., 1], dq[..., 1], ddq[..., 1]], axis=-1)
+    return np.stack([q, dq, ddq], axis=-1).reshape(*q.shape[:-1], 3 * q.shape[-1])
 
 
 def rmse(target: np.ndarray, achieved: np.ndarray, skip: float = 0.25) -> np.ndarray:
-    """RMSE per joint of ``[..., T, 2]`` traces, ignoring the first ``skip`` of the samples."""
+    """RMSE per joint of ``[..., T, n]`` traces, ignoring the first ``skip`` of the samples."""
     start = int(round(skip * target.shape[-2]))
     err = np.asarray(achieved)[..., start:, :] - np.asarray(target)[..., start:, :]
     return np.sqrt(np.mean(err**2, axis=-2))

@@ -22,6 +22,7 @@ from tendon_rl import algos, config
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, renamed_overrides, resolver_text
 from tendon_rl.config import NOT_IDENTITY, TrainConfig, stiffness_text, stiffness_value
+from tendon_rl.envs.bodies import BODIES
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -189,6 +190,7 @@ def main() -> None:
     sys.argv[1:] = renamed_overrides(sys.argv[1:], "algo.")
     with one_line_errors("tendon_rl.train", "nothing was run", "."):
         check_choices(sys.argv[1:], "algo", algos.names())
+        check_choices(sys.argv[1:], "body", BODIES)
     _main()
 
 

@@ -1,7 +1,9 @@
 """Motor babbling: independent piecewise-constant random activations of the muscles.
 
 Each muscle starts at 0; at every sample, with probability ``p_jump`` (0.01: a level
-lasts 1 s on average at 100 Hz) it jumps to a new level drawn from U(0, 1).
+lasts 1 s on average at 100 Hz) it jumps to a new level drawn from U(0, 1). A body's
+actuators other than the leg's muscles babble the same way within their control range
+(``ranges``), each starting at 0 clipped into its range.
 """
 
 from __future__ import annotations
@@ -18,14 +20,21 @@ MUSCLES = 3
 CHUNK = 1000  # babbling samples per simulation in one collected batch (at most)
 
 
-def babbling_signal(rng: np.random.Generator, n_samples: int, p_jump: float = P_JUMP) -> np.ndarray:
-    """``[n_samples, 3]`` activations in [0, 1) from the generator ``rng``."""
-    jumps = rng.random((n_samples, MUSCLES)) < p_jump
-    levels = rng.random((n_samples, MUSCLES))
+def babbling_signal(rng: np.random.Generator, n_samples: int, p_jump: float = P_JUMP,
+                    ranges=None) -> np.ndarray:
+    """``[n_samples, 3]`` activations in [0, 1) from the generator ``rng``, or
+    ``[n_samples, m]`` controls within ``ranges`` (``[m, 2]``, each actuator's ctrlrange)."""
+    m = MUSCLES if ranges is None else len(ranges)
+    jumps = rng.random((n_samples, m)) < p_jump
+    levels = rng.random((n_samples, m))
+    if ranges is not None:
+        r = np.asarray(ranges, dtype=np.float64)
+        levels = r[:, 0] + (r[:, 1] - r[:, 0]) * levels
     # Index of the latest jump at or before each sample (-1 before the first).
     last = np.maximum.accumulate(np.where(jumps, np.arange(n_samples)[:, None], -1), axis=0)
     held = np.take_along_axis(levels, np.maximum(last, 0), axis=0)
-    return np.where(last >= 0, held, 0.0)
+    start = 0.0 if ranges is None else np.clip(0.0, r[:, 0], r[:, 1])
+    return np.where(last >= 0, held, start)
 
 
 class ReplayPolicy(TensorDictModuleBase):
@@ -50,12 +59,13 @@ class ReplayPolicy(TensorDictModuleBase):
         return td
 
 
-def babbling_policy(num_envs: int, horizon: int, seed, p_jump: float = P_JUMP) -> ReplayPolicy:
+def babbling_policy(num_envs: int, horizon: int, seed, p_jump: float = P_JUMP, ranges=None) -> ReplayPolicy:
     """Each of ``num_envs`` simulations babbles its own ``horizon``-sample signal, drawn
     from its stream (``seed``: one integer, or one per simulation, as in
-    :func:`tendon_rl.seeding.generators`), replayed from the start of every episode."""
+    :func:`tendon_rl.seeding.generators`), replayed from the start of every episode
+    (``ranges``: the actuators' control ranges of a body other than the leg)."""
     rngs = seeding.generators(seed, num_envs, seeding.BABBLING)
-    return ReplayPolicy(np.stack([babbling_signal(r, horizon, p_jump) for r in rngs]))
+    return ReplayPolicy(np.stack([babbling_signal(r, horizon, p_jump, ranges) for r in rngs]))
 
 
 class BabblingCollector:
@@ -88,7 +98,8 @@ class BabblingCollector:
         self.dt = env.control_dt
         # Chunks that divide the session, so each session is exactly `samples` long.
         self.chunk = max(d for d in range(1, min(CHUNK, samples) + 1) if samples % d == 0)
-        self.policy = babbling_policy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump)
+        ranges = None if env.layout.is_leg else env.layout.ctrlrange
+        self.policy = babbling_policy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump, ranges=ranges)
         self.collector = Collector(TransformedEnv(env, StepCounter()), self.policy,
                                    frames_per_batch=self.runs * self.chunk,
                                    total_frames=self.runs * samples,

@@ -13,6 +13,7 @@ sweep. Observations are named entries (see :func:`tendon_rl.envs.tasks.observati
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 
 import mujoco
@@ -24,6 +25,7 @@ from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from tendon_rl import seeding
+from tendon_rl.envs import bodies
 from tendon_rl.envs import tasks as T
 from tendon_rl.envs.model import TENDONS, check_stiffness, check_tendon_stiffness, make_model
 
@@ -31,21 +33,22 @@ _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
 _NONE = mujoco.mjtStage.mjSTAGE_NONE.value
 
 
-def _stiffness_per_sim(stiffness, num_envs: int) -> np.ndarray:
-    """K per simulation and tendon, ``[num_envs, 3]``, from a number (everywhere), a list
-    of num_envs numbers (one per simulation), three numbers (one per tendon T0, T1, T2,
-    every simulation; when num_envs is 3, a flat list is one per simulation), or
-    ``[num_envs][3]`` (each simulation its own three)."""
+def _stiffness_per_sim(stiffness, num_envs: int, tendons=TENDONS) -> np.ndarray:
+    """K per simulation and tendon, ``[num_envs, m]``, from a number (everywhere), a list
+    of num_envs numbers (one per simulation), m numbers (one per tendon of the body, the
+    leg's T0, T1, T2, every simulation; when num_envs is m, a flat list is one per
+    simulation), or ``[num_envs][m]`` (each simulation its own)."""
     values = np.asarray(stiffness, dtype=object)
-    n = len(TENDONS)
-    message = (f"stiffness must be a number or a list of num_envs={num_envs} numbers, or three numbers "
-               f"(T0, T1, T2), or num_envs lists of three")
+    n = len(tendons)
+    count = "three" if n == 3 else str(n)
+    message = (f"stiffness must be a number or a list of num_envs={num_envs} numbers, or {count} numbers "
+               f"({', '.join(tendons)}), or num_envs lists of {count}")
     if values.ndim == 2 and values.shape[1] == n and values.shape[0] in (1, num_envs):
-        k = np.array([check_tendon_stiffness(list(row)) for row in values], dtype=np.float64)
+        k = np.array([check_tendon_stiffness(list(row), tendons=tendons) for row in values], dtype=np.float64)
     elif values.ndim <= 1 and values.size in (1, num_envs):
         k = np.array([check_stiffness(v) for v in np.atleast_1d(values)], dtype=np.float64)[:, None]
     elif values.ndim == 1 and values.size == n:
-        k = np.array(check_tendon_stiffness(list(values)), dtype=np.float64)[None]
+        k = np.array(check_tendon_stiffness(list(values), tendons=tendons), dtype=np.float64)[None]
     else:
         raise ValueError(f"{message}; got shape {values.shape}")
     return np.broadcast_to(k, (num_envs, n)).copy()
@@ -62,29 +65,42 @@ class TendonLegEnv(EnvBase):
     """
 
     def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=None,
-                 nthread: int | None = None, device="cpu", clip_actions: bool = False, **model_options):
+                 nthread: int | None = None, device="cpu", clip_actions: bool = False, body="leg",
+                 **model_options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
-        self.task = T.get_task(task)
+        self.body = bodies.get(body)
+        self.task = T.get_task(task, self.body)
         # What a copy is built from (see __reduce__); the seed is filled in below.
         self._init_args = dict(task=task, stiffness=stiffness, num_envs=num_envs, nthread=nthread,
-                               device=device, clip_actions=clip_actions, **model_options)
+                               device=device, clip_actions=clip_actions, body=self.body, **model_options)
         self.clip_actions = bool(clip_actions)
         self.num_envs = n = int(num_envs)
-        k = _stiffness_per_sim(stiffness, n)
         super().__init__(device=device, batch_size=torch.Size([n]))
-        self.model = make_model(self.task.variant, 0.0, **model_options)
-        self.layout = T.Layout.of(self.model)
+        self.model = make_model(self.task.variant, 0.0, body=self.body, **model_options)
+        self.layout = T.Layout.of(self.model, self.body)
+        k = _stiffness_per_sim(stiffness, n, self.layout.tendon_names)
+        # A body whose physics steps faster than its control holds each action for several steps.
+        skip = bodies.frame_skip(self.body, self.model.opt.timestep)
+        if skip != 1:
+            self.task = dataclasses.replace(self.task, n_sub_steps=self.task.n_sub_steps * skip)
         self.control_dt = self.model.opt.timestep * self.task.n_sub_steps
         if nthread is None:
             nthread = min(n, os.cpu_count() or 1)
         # persistent: each simulation keeps its MjData, so the velocity stage that
         # makes tendon lengths and velocities current after a step costs nothing.
         self.sim = mjbatch.Batch(self.model, n, nthread=nthread, persistent=True)
-        # K of the three parallel springs (the muscles' own paths, with series
-        # tendons, have none).
-        self._stiffness = self.sim.expand("tendon_stiffness")[:, :len(TENDONS)]
-        self._stiffness[:] = k
+        # K of the parallel springs (the leg's muscles' own paths, with series tendons,
+        # have none): a view for the leg's first three, else written through _set_k.
+        self._tendon_stiffness = self.sim.expand("tendon_stiffness")
+        self._stiffness = (self._tendon_stiffness[:, :len(TENDONS)] if self.layout.is_leg
+                           else np.zeros((n, len(self.layout.tendons))))
+        self._set_k(k)
+        # The actuators an action drives (None: all of the model's, in order).
+        acts = self.layout.actuators
+        self._ctrl_ids = None if np.array_equal(acts, np.arange(self.model.nu)) else acts
+        lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
+        self._ctrl_low, self._ctrl_high = torch.as_tensor(lo, dtype=torch.float32), torch.as_tensor(hi, dtype=torch.float32)
         self._state = {f: self.sim.bind(f) for f in ("qpos", "qvel", "act", "ctrl")}
         self._derived = {f: self.sim.bind(f) for f in ("ten_length", "ten_velocity", "actuator_force")}
         self._steps = np.zeros(n, dtype=np.int64)
@@ -96,23 +112,28 @@ class TendonLegEnv(EnvBase):
         self._make_specs()
         self._reset_sims(np.arange(n))
 
+    def _set_k(self, k: np.ndarray) -> None:
+        self._stiffness[:] = k
+        if not self.layout.is_leg:
+            self._tendon_stiffness[:, self.layout.tendons] = k
+
     @property
     def stiffness(self) -> np.ndarray:
-        """Per-simulation K, N/m: ``[num_envs]`` when each simulation's three tendons
-        share one, else ``[num_envs, 3]`` (read-only; use :meth:`set_stiffness`)."""
+        """Per-simulation K, N/m: ``[num_envs]`` when each simulation's tendons
+        share one, else ``[num_envs, m]`` (read-only; use :meth:`set_stiffness`)."""
         k = self.tendon_stiffness
         return k[:, 0] if (k == k[:, :1]).all() else k
 
     @property
     def tendon_stiffness(self) -> np.ndarray:
-        """K per simulation and tendon T0, T1, T2, N/m ``[num_envs, 3]`` (read-only)."""
+        """K per simulation and tendon (the leg's T0, T1, T2), N/m ``[num_envs, m]`` (read-only)."""
         out = self._stiffness.view()
         out.flags.writeable = False
         return out
 
     def set_stiffness(self, stiffness) -> None:
         """Change K at runtime: any of the shapes the constructor takes."""
-        self._stiffness[:] = _stiffness_per_sim(stiffness, self.num_envs)
+        self._set_k(_stiffness_per_sim(stiffness, self.num_envs, self.layout.tendon_names))
 
     # specs ---------------------------------------------------------------
     def _make_specs(self):
@@ -124,7 +145,12 @@ class TendonLegEnv(EnvBase):
             {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()},
             shape=(n,),
         )
-        self.action_spec = Bounded(low=0.0, high=1.0, shape=(n, self.model.nu), dtype=torch.float32)
+        if self.layout.is_leg:
+            self.action_spec = Bounded(low=0.0, high=1.0, shape=(n, self.model.nu), dtype=torch.float32)
+        else:  # each actuator's control range
+            m = len(self.layout.actuators)
+            self.action_spec = Bounded(low=self._ctrl_low.expand(n, m), high=self._ctrl_high.expand(n, m),
+                                       shape=(n, m), dtype=torch.float32)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(
             {k: Binary(n=1, shape=(n, 1), dtype=torch.bool)
@@ -158,7 +184,7 @@ class TendonLegEnv(EnvBase):
         targets = []
         for i in ids:
             qpos[i], qvel[i] = T.initial_state(self.model, self.task, self._rngs[i])
-            targets.append(self.task.target(self._rngs[i]))
+            targets.append(self.task.target(self._rngs[i], self.layout, self.control_dt))
         self._state["act"][ids] = 0.0
         self._state["ctrl"][ids] = 0.0
         if targets and targets[0] is not None:
@@ -180,7 +206,7 @@ class TendonLegEnv(EnvBase):
     def _observation(self) -> dict[str, np.ndarray]:
         d, s = self._derived, self._state
         obs = T.observe(self.layout, s["qpos"], s["qvel"], s["act"], d["ten_length"],
-                        d["ten_velocity"], d["actuator_force"], self._stiffness)
+                        d["ten_velocity"], d["actuator_force"], self._stiffness, ctrl=s["ctrl"])
         if self._targets is not None:
             obs["target"] = self._target_at(self._steps)
         return obs
@@ -201,7 +227,7 @@ class TendonLegEnv(EnvBase):
         return TensorDict._new_unsafe(out, batch_size=self.batch_size)
 
     def play(self, activations: np.ndarray, record=(), ids=None) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        """Play ``[n, T, 3]`` activations open-loop from a fresh episode start, in C.
+        """Play ``[n, T, m]`` activations (controls) open-loop from a fresh episode start, in C.
 
         ``ids`` picks the n simulations (sorted; default all ``num_envs``); the others
         are left as they are.
@@ -212,14 +238,20 @@ class TendonLegEnv(EnvBase):
         sample (``qpos`` always), ``{name: [num_envs, T, ...]}``, and which diverged (a
         diverged simulation's records are not to be used). The env is reset afterwards.
         """
-        a = T.check_action(activations)
+        a = T.check_action(activations, layout=self.layout)
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int32)
         n, steps = a.shape[0], a.shape[1]
         if n != len(ids):
             raise ValueError(f"activations must have one row per simulation played ({len(ids)}); got {n}")
         self._reset_sims(ids)
         before = T.warning_count(self.sim.warning[ids])
-        control = np.repeat(np.clip(a, 0.0, 1.0), self.task.n_sub_steps, axis=1)
+        clipped = (np.clip(a, 0.0, 1.0) if self.layout.is_leg
+                   else np.clip(a, self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]))
+        if self._ctrl_ids is not None:
+            full = np.zeros((*a.shape[:2], self.model.nu))
+            full[..., self._ctrl_ids] = clipped
+            clipped = full
+        control = np.repeat(clipped, self.task.n_sub_steps, axis=1)
         record = tuple(dict.fromkeys(("qpos", *record)))
         out = self.sim.rollout(steps * self.task.n_sub_steps, control=control, record=record, ids=ids)
         out = {k: v[:, self.task.n_sub_steps - 1::self.task.n_sub_steps] for k, v in out.items()}
@@ -268,7 +300,7 @@ class TendonLegEnv(EnvBase):
         self.sim.state[:] = state["sim"]
         self._steps[:], self._diverged[:] = state["steps"], state["diverged"]
         self._targets = None if state["targets"] is None else state["targets"].copy()
-        self._stiffness[:] = _stiffness_per_sim(state["stiffness"], self.num_envs)
+        self._set_k(_stiffness_per_sim(state["stiffness"], self.num_envs, self.layout.tendon_names))
         for r, st in zip(self._rngs, state["rngs"]):
             _set_rng_state(r, st)
         self.sim.forward(np.arange(self.num_envs, dtype=np.int32), stage=_VEL)
@@ -287,11 +319,18 @@ class TendonLegEnv(EnvBase):
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get("action")
         if action.shape != self.action_spec.shape:
-            T.check_action(action.detach().cpu().numpy(), shape=tuple(self.action_spec.shape))  # raises
-        if not (torch.isfinite(action).all() if self.clip_actions else ((action >= 0) & (action <= 1)).all()):
-            T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions)  # raises, naming the problem
+            T.check_action(action.detach().cpu().numpy(), shape=tuple(self.action_spec.shape),
+                           layout=self.layout)  # raises
+        if not (torch.isfinite(action).all() if self.clip_actions else self._in_range(action)):
+            T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions,
+                           layout=self.layout)  # raises, naming the problem
         obs, reward, done = self.advance(action.detach().cpu().numpy())
         return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
+
+    def _in_range(self, action: torch.Tensor) -> bool:
+        if self.layout.is_leg:
+            return bool(((action >= 0) & (action <= 1)).all())
+        return bool(((action >= self._ctrl_low) & (action <= self._ctrl_high)).all())
 
     def advance(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         """One control step of every simulation with checked ``[num_envs, 3]`` activations,
@@ -300,7 +339,10 @@ class TendonLegEnv(EnvBase):
         and of the gymnasium vector env (:mod:`tendon_rl.envs.vector`)."""
         s, chassis = self._state, self.layout.chassis
         x_before = s["qpos"][:, chassis[0]].copy() if len(chassis) else None
-        s["ctrl"][:] = action
+        if self._ctrl_ids is None:
+            s["ctrl"][:] = action
+        else:
+            s["ctrl"][:, self._ctrl_ids] = action
         self.sim.step(nstep=self.task.n_sub_steps, stage=_VEL)
         # In place: assigning an attribute of a TorchRL EnvBase goes through its
         # __setattr__, which cost more than the rest of a one-simulation step.
@@ -349,7 +391,8 @@ def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=None, **kwargs) -
     """The batched TorchRL env of ``task`` with ``num_envs`` simulations.
 
     Args:
-      task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion).
+      task: one of :data:`tendon_rl.envs.tasks.TASKS` (babble, cyclical, p2p, walk, locomotion;
+        the last two are the leg's).
       stiffness: K in N/m: a number, one per simulation, three (one per tendon T0, T1,
         T2) or ``[num_envs][3]`` (see :func:`_stiffness_per_sim`).
       num_envs: number of simulations, >= 1.
@@ -358,6 +401,8 @@ def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=None, **kwargs) -
         envs differ. ``env.set_seed(s)`` reseeds, TorchRL's way: it returns the next seed,
         and a ``ParallelEnv``'s ``set_seed`` gives each worker its own.
       kwargs: ``nthread``, ``clip_actions`` (clip activations outside [0, 1] rather than
-        refuse them) and the model options of :func:`tendon_rl.envs.model.make_model`.
+        refuse them), ``body`` (``leg``, ``myoelbow``, ``motorfinger``, ``myofinger`` or an
+        MJCF body, :func:`tendon_rl.envs.bodies.get`) and the model options of
+        :func:`tendon_rl.envs.model.make_model`.
     """
     return TendonLegEnv(task, stiffness=stiffness, num_envs=num_envs, seed=seed, **kwargs)

@@ -15,6 +15,7 @@ lengths.
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
 from dataclasses import dataclass
@@ -22,12 +23,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from tendon_rl.envs import bodies
+
 VARIANTS = ("air", "walk", "gantry")
 INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4", "discrete")
-TENDONS = ("T0", "T1", "T2")
+TENDONS = bodies.LEG.tendons  # T0, T1, T2
 # Elastic element of a tendon: the paper's linear spring, or one that is slack when short.
 SPRINGS = ("two_way", "tension_only")
-JOINTS = ("hip", "knee")
+JOINTS = bodies.LEG.joints  # hip, knee
 # Stiffness values of the published sweep, N/m.
 PUBLISHED_STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
 # Total mass of the PPO ("gantry") body, kg; the other variants weigh 7.703 kg.
@@ -80,18 +83,27 @@ def check_stiffness(stiffness, name: str = "stiffness") -> float:
     return k
 
 
-# What a stiffness per tendon may be, as the messages say it (completes "<field> must be ...").
-TENDON_STIFFNESS = "a number or three numbers (T0, T1, T2), each finite and >= 0 (N/m)"
+def tendon_stiffness_words(tendons=TENDONS) -> str:
+    """What a stiffness per tendon of a body may be, as the messages say it (completes
+    "<field> must be ..."): the leg's is :data:`TENDON_STIFFNESS`."""
+    count = "three" if len(tendons) == 3 else str(len(tendons))
+    return f"a number or {count} numbers ({', '.join(tendons)}), each finite and >= 0 (N/m)"
 
 
-def check_tendon_stiffness(stiffness, name: str = "stiffness") -> tuple[float, float, float]:
-    """K of the three tendons (T0, T1, T2), N/m: one finite number >= 0 for all three, or three.
-    The one rule of a stiffness per tendon (train's ``stiffness`` is checked here too)."""
+# What a stiffness per tendon of the leg may be, as the messages say it.
+TENDON_STIFFNESS = tendon_stiffness_words()
+
+
+def check_tendon_stiffness(stiffness, name: str = "stiffness", tendons=TENDONS) -> tuple[float, ...]:
+    """K of each of a body's ``tendons`` (the leg's: T0, T1, T2), N/m: one finite number
+    >= 0 for all of them, or one per tendon. The one rule of a stiffness per tendon
+    (train's ``stiffness`` is checked here too)."""
+    n = len(tendons)
     if np.ndim(stiffness) == 0:
         k = check_stiffness(stiffness, name)
-        return k, k, k
-    if len(stiffness) != len(TENDONS):
-        raise ValueError(f"{name} must be {TENDON_STIFFNESS}; got {len(stiffness)} values")
+        return (k,) * n
+    if len(stiffness) != n:
+        raise ValueError(f"{name} must be {tendon_stiffness_words(tendons)}; got {len(stiffness)} values")
     return tuple(check_stiffness(v, name) for v in stiffness)
 
 
@@ -328,22 +340,27 @@ def make_model(
     variant: str = "air",
     stiffness=0.0,
     *,
+    body="leg",
     spring: str = "two_way",
     stiffness_poly=None,
     series_stiffness=None,
     tendon_damping: float = 100.0,
     integrator: str = "Euler",
-    timestep: float = 0.01,
+    timestep: float | None = None,
     limit_activation: bool = False,
 ) -> mujoco.MjModel:
-    """Build the leg.
+    """Build a body's model: the leg (from the spec), or an MJCF body with springs added.
 
     Args:
-      variant: ``air`` (chassis fixed, the foot never reaches the floor), ``walk``
+      variant: the leg's ``air`` (chassis fixed, the foot never reaches the floor), ``walk``
         (chassis slides along x) or ``gantry`` (slides along x and, on a
-        spring-damper, along z; 14 kg in all).
-      stiffness: the parallel elastic element K, N/m: one number for all three
-        tendons, or three (T0, T1, T2).
+        spring-damper, along z; 14 kg in all). The other bodies have one model.
+      stiffness: the parallel elastic element K, N/m: one number for all
+        tendons, or one per tendon (the leg's T0, T1, T2).
+      body: ``leg`` (the paper's), ``myoelbow``, ``motorfinger``, ``myofinger``, or an
+        MJCF body (:func:`tendon_rl.envs.bodies.get`). On an MJCF body each actuated
+        tendon gets the parallel spring and damper, rest length = its length at the
+        body's reference posture (qpos0).
       spring: ``two_way`` (the paper's linear spring, pushing when shorter than the
         rest length) or ``tension_only`` (slack below the rest length).
       stiffness_poly: ``[b, c]``, the quadratic and cubic terms of a ``tension_only``
@@ -351,16 +368,77 @@ def make_model(
       series_stiffness: None (the paper's inelastic tendons) or k, N/m (one or three):
         a compliant tendon in series between each muscle and the bone, on a slider
         whose displacement (``qpos[-3:]``) is its stretch. Use ``integrator="discrete"``
-        at 100 Hz (README, "Series-elastic tendons").
+        at 100 Hz (README, "Series-elastic tendons"). The leg's only.
       tendon_damping: the parallel damper of each tendon, N·s/m.
       integrator: MuJoCo integrator; the published runs used ``Euler``.
         ``discrete`` stays stable at very high K.
-      timestep: physics timestep, s.
+      timestep: physics timestep, s; None: the body's own (the leg's 0.01, myo-sim's 0.002).
       limit_activation: clamp the muscle activations to [0, 1] (MuJoCo's ``actlimited``).
         Off in the published runs, where the Euler step at dt = the activation time
         constant (0.01 s) lets an activation reach 2.0 after one step at ctrl 1.
     """
+    b = bodies.get(body)
+    if not b.is_leg:
+        return _mjcf_model(b, stiffness, spring=spring, stiffness_poly=stiffness_poly,
+                           series_stiffness=series_stiffness, tendon_damping=tendon_damping,
+                           integrator=integrator, timestep=timestep, limit_activation=limit_activation)
     xml = model_xml(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
                     series_stiffness=series_stiffness, tendon_damping=tendon_damping,
-                    integrator=integrator, timestep=timestep, limit_activation=limit_activation)
+                    integrator=integrator, timestep=0.01 if timestep is None else timestep,
+                    limit_activation=limit_activation)
     return mujoco.MjModel.from_xml_string(xml)
+
+
+_INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+                "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}
+
+
+def _mjcf_model(body: bodies.Body, stiffness, *, spring, stiffness_poly, series_stiffness, tendon_damping,
+                integrator, timestep, limit_activation) -> mujoco.MjModel:
+    """An MJCF body with the leg's elastic options on each actuated tendon (MjSpec edits)."""
+    if not isinstance(limit_activation, (bool, np.bool_)):
+        raise ValueError(f"limit_activation must be True or False; got {limit_activation!r}")
+    check_choice("spring", spring, SPRINGS)
+    check_choice("integrator", integrator, INTEGRATORS)
+    if series_stiffness is not None:
+        raise ValueError(f"series_stiffness is the leg's (a slider between each muscle and its tendon, built into "
+                         f"its model); body={body.name} has the parallel spring only: series_stiffness=null")
+    poly = check_stiffness_poly(stiffness_poly)
+    if poly is not None and spring != "tension_only":
+        raise ValueError("stiffness_poly needs spring=tension_only (the polynomial acts only when stretched)")
+    damping = check_stiffness(tendon_damping, "tendon_damping")
+    dt = None if timestep is None else _positive("timestep", timestep)
+    base = bodies.loaded(body)
+    parts = bodies.parts(body, base)
+    ks = check_tendon_stiffness(stiffness, tendons=parts.tendons)
+    return copy.copy(_compiled(body, bodies.version(body), ks, spring, poly, damping, integrator, dt,
+                               bool(limit_activation)))
+
+
+@functools.lru_cache(maxsize=32)
+def _compiled(body, version, ks, spring, poly, damping, integrator, dt, limit_activation) -> mujoco.MjModel:
+    # Compiling a myo-sim model takes ~0.1 s (its meshes): a model of the same options is
+    # compiled once, and each caller gets its own copy.
+    base = bodies.loaded(body)
+    parts = bodies.parts(body, base)
+    data = mujoco.MjData(base)  # at qpos0, the reference posture
+    mujoco.mj_forward(base, data)
+    spec = mujoco.MjSpec.from_file(body.path)
+    b2, c3 = poly or (0.0, 0.0)
+    for name, k in zip(parts.tendons, ks):
+        rest = float(data.ten_length[base.tendon(name).id])
+        tendon = spec.tendon(name)
+        tendon.stiffness = [k, b2, c3] if spring == "tension_only" else [k, 0.0, 0.0]
+        # Two-way: the spring pushes below L0 too; tension-only: slack in the dead band [0, L0].
+        tendon.springlength = [0.0, rest] if spring == "tension_only" else [rest, rest]
+        tendon.damping = [damping, *list(tendon.damping)[1:]]
+    if limit_activation:
+        for name in parts.actuators:
+            actuator = spec.actuator(name)
+            if int(actuator.dyntype) != int(mujoco.mjtDyn.mjDYN_NONE):
+                actuator.actlimited, actuator.actrange = 1, [0.0, 1.0]
+    spec.option.integrator = _INTEGRATORS[integrator]
+    if dt is not None:
+        spec.option.timestep = dt
+    return spec.compile()

@@ -14,7 +14,8 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.envs.model import JOINTS, TENDONS, check_choice
+from tendon_rl.envs import bodies
+from tendon_rl.envs.model import TENDONS, check_choice
 
 # Physics timestep of the published runs: 100 Hz.
 PHYSICS_DT = 0.01
@@ -31,8 +32,9 @@ class Task:
     reset_noise: bool = False
     description: str = ""
 
-    def target(self, rng) -> np.ndarray | None:
-        """The episode's joint-angle target, ``[time_limit, 2]``, or None if it has none."""
+    def target(self, rng, layout: "Layout | None" = None, control_dt: float | None = None) -> np.ndarray | None:
+        """The episode's joint-angle target, ``[time_limit, joints]``, or None if it has none
+        (``layout``: the body's, None: the leg's; ``control_dt``: its control period, s)."""
         return None
 
     def reward(self, x_before: np.ndarray, obs: dict, target_now: np.ndarray | None,
@@ -45,11 +47,16 @@ class Task:
 class Tracking(Task):
     """Follow a joint-angle target; reward is minus the squared angle error (rad^2)."""
 
-    def target(self, rng) -> np.ndarray:
-        if self.name == "cyclical":
-            return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
+    def target(self, rng, layout=None, control_dt=None) -> np.ndarray:
         # 10 postures over the episode (300 steps each in 3000); ceil: any length is covered
-        return targets.point_to_point(rng, n_levels=10, hold=-(-self.time_limit // 10))
+        hold = -(-self.time_limit // 10)
+        if layout is None or layout.is_leg:
+            if self.name == "cyclical":
+                return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
+            return targets.point_to_point(rng, n_levels=10, hold=hold)
+        if self.name == "cyclical":
+            return targets.sinusoids(layout.joint_range, self.time_limit, control_dt)
+        return targets.point_to_point(rng, n_levels=10, hold=hold, ranges=layout.joint_range)
 
     def reward(self, x_before, obs, target_now, control_dt):
         return -np.sum((obs["joint_pos"] - target_now) ** 2, axis=1)
@@ -88,57 +95,99 @@ TASKS: dict[str, Task] = {
 }
 
 
-def get_task(name: str) -> Task:
+# Tasks on the leg's walk and gantry variants; the other bodies have one model, in the air.
+LEG_ONLY = ("walk", "locomotion")
+
+
+def get_task(name: str, body="leg") -> Task:
     check_choice("task", name, tuple(TASKS))
+    b = bodies.get(body)
+    if name in LEG_ONLY and not b.is_leg:
+        raise ValueError(f"task {name} is the leg's (its {TASKS[name].variant} variant); body={b.name} has "
+                         f"{', '.join(t for t in TASKS if t not in LEG_ONLY)}")
     return TASKS[name]
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Where the leg's and the chassis' coordinates sit in qpos/qvel of a variant's model,
-    and the constants of its springs."""
+    """Where a body's joints, actuated tendons, actuators (and the leg's chassis) sit in a
+    model's arrays, and the constants of its springs."""
 
-    leg: np.ndarray  # qpos (= qvel) indices of hip, knee
+    leg: np.ndarray  # qpos (= qvel) indices of the tracked joints (the leg's hip, knee)
     chassis: np.ndarray  # indices of rootx (and rootz), possibly empty
     series: np.ndarray  # indices of the series tendons' stretches (sliders), possibly empty
-    lengthspring: np.ndarray  # [3, 2] the parallel springs' dead band (lo = hi: two-way), m
-    stiffness_poly: np.ndarray  # [3, 2] their quadratic and cubic terms
-    damping: np.ndarray  # [3] the tendons' dampers, N·s/m
+    lengthspring: np.ndarray  # [m, 2] the parallel springs' dead band (lo = hi: two-way), m
+    stiffness_poly: np.ndarray  # [m, 2] their quadratic and cubic terms
+    damping: np.ndarray  # [m] the tendons' dampers, N·s/m
     series_stiffness: np.ndarray  # [len(series)] N/m
+    is_leg: bool
+    joints: tuple[str, ...]  # names of the tracked joints
+    tendon_names: tuple[str, ...]  # the tendon actuator i pulls, which carries its spring
+    actuator_names: tuple[str, ...]
+    tendons: np.ndarray  # tendon ids, [m]
+    actuators: np.ndarray  # actuator ids, [m]
+    gear: np.ndarray  # each actuator's gear: its tendon pulls with gear x actuator_force
+    act: np.ndarray | None  # each actuator's activation in ``act``; None: motors (no state)
+    joint_range: np.ndarray  # [n, 2], rad (m for a slide)
+    ctrlrange: np.ndarray  # [m, 2]
 
     @classmethod
-    def of(cls, model: mujoco.MjModel) -> "Layout":
+    def of(cls, model: mujoco.MjModel, body="leg") -> "Layout":
         def qposadr(names):
             return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
                              if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
 
-        series = qposadr(f"series_{t}" for t in TENDONS)
-        n = len(TENDONS)  # the parallel springs' tendons come first (then the muscles' paths, if series)
-        return cls(qposadr(JOINTS), qposadr(("rootx", "rootz")), series,
-                   model.tendon_lengthspring[:n].copy(), model.tendon_stiffnesspoly[:n].copy(),
-                   model.tendon_damping[:n].copy(),
-                   np.array([model.jnt_stiffness[model.joint(f"series_{t}").id] for t in TENDONS])
-                   if len(series) else np.zeros(0))
+        b = bodies.get(body)
+        p = bodies.parts(b, model)
+        if b.is_leg:
+            series = qposadr(f"series_{t}" for t in TENDONS)
+            n = len(TENDONS)  # the parallel springs' tendons come first (then the muscles' paths, if series)
+            tendons, chassis = np.arange(n), qposadr(("rootx", "rootz"))
+            series_k = (np.array([model.jnt_stiffness[model.joint(f"series_{t}").id] for t in TENDONS])
+                        if len(series) else np.zeros(0))
+        else:
+            series, chassis, series_k = np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0)
+            tendons = np.array([model.tendon(t).id for t in p.tendons])
+        actuators = np.array([model.actuator(a).id for a in p.actuators])
+        actadr = model.actuator_actadr[actuators]
+        joint_ids = [model.joint(j).id for j in p.joints]
+        return cls(qposadr(p.joints), chassis, series, model.tendon_lengthspring[tendons].copy(),
+                   model.tendon_stiffnesspoly[tendons].copy(), model.tendon_damping[tendons].copy(), series_k,
+                   is_leg=b.is_leg, joints=p.joints, tendon_names=p.tendons, actuator_names=p.actuators,
+                   tendons=tendons, actuators=actuators, gear=model.actuator_gear[actuators, 0].copy(),
+                   act=None if (actadr < 0).any() else actadr,
+                   joint_range=model.jnt_range[joint_ids].copy(),
+                   ctrlrange=model.actuator_ctrlrange[actuators].copy())
 
 
 def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]:
-    """Names and per-simulation shapes of the observation entries."""
+    """Names and per-simulation shapes of the observation entries (:func:`observation_names`
+    names their elements by the body's joints, tendons and actuators)."""
+    n, m = len(layout.leg), len(layout.tendons)
     shapes = {
-        "joint_pos": (2,),  # hip, knee angles, rad
-        "joint_vel": (2,),  # rad/s
-        "tendon_length": (3,),  # m
-        "tendon_force": (3,),  # total tension (muscle + spring + damper), N
-        "activation": (3,),  # muscle activations
-        "muscle_force": (3,),  # the muscles' tension, N
-        "spring_force": (3,),  # the parallel springs' tension, N (negative: a two-way spring pushing)
-        "elastic_energy": (3,),  # stored in each tendon's springs (parallel + series), J
+        "joint_pos": (n,),  # joint angles (the leg's hip, knee), rad
+        "joint_vel": (n,),  # rad/s
+        "tendon_length": (m,),  # m
+        "tendon_force": (m,),  # total tension (muscle + spring + damper), N
+        "activation": (m,),  # muscle activations (a motor's: its control)
+        "muscle_force": (m,),  # the muscles' (actuators') tension, N
+        "spring_force": (m,),  # the parallel springs' tension, N (negative: a two-way spring pushing)
+        "elastic_energy": (m,),  # stored in each tendon's springs (parallel + series), J
     }
     if len(layout.chassis):
         shapes["chassis_pos"] = (len(layout.chassis),)  # rootx (, rootz), m
         shapes["chassis_vel"] = (len(layout.chassis),)
     if isinstance(task, Tracking):
-        shapes["target"] = (2,)  # the posture wanted after the next step
+        shapes["target"] = (n,)  # the posture wanted after the next step
     return shapes
+
+
+def observation_names(layout: Layout, task: Task) -> dict[str, tuple[str, ...]]:
+    """What each element of each observation entry is, named from the model."""
+    per = {"joint_pos": layout.joints, "joint_vel": layout.joints, "target": layout.joints,
+           "activation": layout.actuator_names, "muscle_force": layout.actuator_names,
+           "chassis_pos": ("rootx", "rootz"), "chassis_vel": ("rootx", "rootz")}
+    return {k: tuple(per.get(k, layout.tendon_names)[:s[0]]) for k, s in observation_shapes(layout, task).items()}
 
 
 def spring_tension(layout: Layout, stiffness, length) -> tuple[np.ndarray, np.ndarray]:
@@ -157,27 +206,37 @@ def spring_tension(layout: Layout, stiffness, length) -> tuple[np.ndarray, np.nd
 
 
 def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_force,
-            stiffness) -> dict[str, np.ndarray]:
+            stiffness, ctrl=None) -> dict[str, np.ndarray]:
     """Named observation entries of N simulations from their MuJoCo state (no target).
 
-    ``stiffness`` is K per tendon, ``[N, 3]`` or ``[3]``. A muscle pulls with
-    ``-actuator_force``; the parallel spring adds its tension (:func:`spring_tension`)
+    ``stiffness`` is K per actuated tendon, ``[N, m]`` or ``[m]`` (the leg's: more may be
+    given, the first three are its springs'). An actuator's tendon pulls with
+    ``-gear x actuator_force``; the parallel spring adds its tension (:func:`spring_tension`)
     and the damper ``b dL/dt``. With series-elastic tendons the lengths are the
     chassis-to-bone paths', and the stored energy includes the series springs' ½ k s².
+    Motors have no activation state: their ``activation`` is their control (``ctrl``).
     """
-    n = len(TENDONS)
-    length, velocity = ten_length[:, :n], ten_velocity[:, :n]
+    n = len(layout.tendons)
+    if layout.is_leg:  # the springs' tendons come first
+        length, velocity = ten_length[:, :n], ten_velocity[:, :n]
+        muscle = -actuator_force
+    else:
+        length, velocity = ten_length[:, layout.tendons], ten_velocity[:, layout.tendons]
+        muscle = -actuator_force[:, layout.actuators] * layout.gear
     spring, energy = spring_tension(layout, stiffness[..., :n], length)
-    muscle = -actuator_force
     if len(layout.series):
         s = qpos[:, layout.series]
         energy = energy + 0.5 * layout.series_stiffness * s * s
+    if layout.act is None:
+        activation = np.array(ctrl[:, layout.actuators])
+    else:
+        activation = np.array(act if layout.is_leg else act[:, layout.act])
     obs = {
         "joint_pos": qpos[:, layout.leg],
         "joint_vel": qvel[:, layout.leg],
         "tendon_length": np.array(length),
         "tendon_force": muscle + spring + layout.damping * velocity,
-        "activation": np.array(act),
+        "activation": activation,
         "muscle_force": np.array(muscle),
         "spring_force": spring,
         "elastic_energy": energy,
@@ -213,25 +272,37 @@ def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, n
     return qpos, qvel
 
 
-def check_action(action, shape: tuple[int, ...] | None = None, clip: bool = True) -> np.ndarray:
-    """Actions as float64 of ``shape`` (one activation per muscle T0, T1, T2 in the last
-    axis; any leading axes when ``shape`` is None). A wrong shape, NaN or Inf is an error,
-    and so is a value outside [0, 1] unless ``clip`` (then MuJoCo clips it to the muscles'
-    control range, as the published runs did: ``ctrllimited``)."""
+def check_action(action, shape: tuple[int, ...] | None = None, clip: bool = True,
+                 layout: Layout | None = None) -> np.ndarray:
+    """Actions as float64 of ``shape`` (one control per actuator of the body in the last
+    axis, the leg's muscles T0, T1, T2 by default; any leading axes when ``shape`` is None).
+    A wrong shape, NaN or Inf is an error, and so is a value outside the actuators'
+    control range ([0, 1] for muscles) unless ``clip`` (then MuJoCo clips it, as the
+    published runs did: ``ctrllimited``)."""
     a = np.asarray(action, dtype=np.float64)
+    leg = layout is None or layout.is_leg
+    names = ", ".join(TENDONS if layout is None else layout.actuator_names)
+    what = "one activation per muscle" if leg else "one control per actuator"
     if shape is not None and a.shape != tuple(shape):
         per_sim = f" for each of {shape[0]} simulations" if len(shape) > 1 else ""
-        raise ValueError(f"action must have shape {tuple(shape)}: one activation per muscle (T0, T1, T2)"
+        raise ValueError(f"action must have shape {tuple(shape)}: {what} ({names})"
                          f"{per_sim}; got shape {a.shape}")
-    if shape is None and (a.ndim == 0 or a.shape[-1] != len(TENDONS)):
-        raise ValueError(f"action must have {len(TENDONS)} muscle activations (T0, T1, T2) in its last axis; "
-                         f"got shape {a.shape}")
+    m = len(TENDONS) if layout is None else len(layout.actuators)
+    if shape is None and (a.ndim == 0 or a.shape[-1] != m):
+        raise ValueError(f"action must have {m} {'muscle activations' if leg else 'actuator controls'} ({names}) "
+                         f"in its last axis; got shape {a.shape}")
     if not np.isfinite(a).all():
-        raise ValueError("action contains NaN or Inf; activations must be finite numbers in [0, 1]")
-    if not clip and not ((a >= 0) & (a <= 1)).all():
-        raise ValueError(f"action holds activations outside [0, 1] (from {a.min():.4g} to {a.max():.4g}); "
-                         "activations must be in [0, 1], or make the env with clip_actions=True to have "
-                         "them clipped to the muscles' control range")
+        raise ValueError(f"action contains NaN or Inf; {'activations' if leg else 'controls'} must be finite "
+                         f"numbers in {'[0, 1]' if leg else 'their control range'}")
+    if leg:
+        if not clip and not ((a >= 0) & (a <= 1)).all():
+            raise ValueError(f"action holds activations outside [0, 1] (from {a.min():.4g} to {a.max():.4g}); "
+                             "activations must be in [0, 1], or make the env with clip_actions=True to have "
+                             "them clipped to the muscles' control range")
+    elif not clip and not ((a >= layout.ctrlrange[:, 0]) & (a <= layout.ctrlrange[:, 1])).all():
+        ranges = ", ".join(f"{n} [{lo:g}, {hi:g}]" for n, (lo, hi) in zip(layout.actuator_names, layout.ctrlrange))
+        raise ValueError(f"action holds controls outside the actuators' control range ({ranges}); make the env "
+                         "with clip_actions=True to have them clipped to it")
     return a
 
 

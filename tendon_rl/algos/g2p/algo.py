@@ -19,14 +19,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from tendon_rl import targets  # noqa: E402
 from tendon_rl.algos.common import logger  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
-from tendon_rl.config import stiffness_text, stiffness_value  # noqa: E402
+from tendon_rl.config import body_of, stiffness_text, stiffness_value  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
+from tendon_rl.errors import ConfigError  # noqa: E402
 from tendon_rl.files import write_figure  # noqa: E402
-from tendon_rl.targets import JOINT_NAMES, p2p_target  # noqa: E402
 
 
 def _save(fig, path: Path) -> None:
@@ -37,7 +36,7 @@ def _save(fig, path: Path) -> None:
         plt.close(fig)
 
 
-def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
+def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float, joints) -> None:
     fig, ax = plt.subplots(figsize=(5, 3.5))
     epochs = np.arange(1, curves["train_mse"].shape[1] + 1)
     ax.plot(epochs, curves["train_mse"][0], label="training")
@@ -47,14 +46,15 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float) -> None:
     fig.tight_layout()
     _save(fig, run_dir / "training_mse.png")
     for task, rec in attempts.items():
-        fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+        fig, axes = plt.subplots(len(joints), 1, figsize=(8, 1.5 + 1.5 * len(joints)), sharex=True, squeeze=False)
+        axes = axes[:, 0]
         t = np.arange(rec["joint_pos"].shape[1]) * dt
-        for j, (ax, name) in enumerate(zip(axes, JOINT_NAMES)):
+        for j, (ax, name) in enumerate(zip(axes, joints)):
             ax.plot(t, rec["target"][0, :, j], "k--", lw=1, label="target")
             ax.plot(t, rec["joint_pos"][0, :, j], lw=1, label="achieved")
             ax.set_ylabel(f"{name} (rad)")
         axes[0].legend(loc="upper right")
-        axes[1].set_xlabel("time (s)")
+        axes[-1].set_xlabel("time (s)")
         axes[0].set_title(f"{task} attempt")
         fig.tight_layout()
         _save(fig, run_dir / f"attempt_{task}.png")
@@ -87,8 +87,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
 
     c = cfg.algo
     k = stiffness_value(cfg.stiffness)  # a number, or one per tendon: the run's one entry of a batch's list
+    body = body_of(cfg.body)
+    if cfg.task == "walk" and not body.is_leg:
+        raise ConfigError(f"task=walk is the leg's (its walk variant); body={body.name} runs task=air")
     with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{stiffness_text(k)}_s{cfg.seed}") as log:
-        g2p = G2P(c, [cfg.seed], **cfg.model)
+        # (the leg is named by no keyword: its numbers stay the published runs')
+        g2p = G2P(c, [cfg.seed], **cfg.model, **({} if body.is_leg else {"body": body}))
         g2p.babble([k])
         curves = g2p.fit()
         for e, (tr, va) in enumerate(zip(curves["train_mse"][0], curves["val_mse"][0])):
@@ -98,14 +102,20 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
             log.summary({f"eval/{k}": v for k, v in metrics.items() if not isinstance(v, list)})
             return metrics
         n = c.attempt_samples
-        attempts = {"cyclical": g2p.attempt(targets.cyclical(n)[None], [k], "cyclical attempt"),
-                    "p2p": g2p.attempt(p2p_target(cfg.seed, n, c.p2p_levels)[None], [k], "p2p attempt")}
+        goals = {"cyclical": g2p.cyclical_target(n)[None], "p2p": g2p.p2p_target(cfg.seed, n, c.p2p_levels)[None]}
+        attempts = {task: g2p.attempt(goal, [k], f"{task} attempt") for task, goal in goals.items()}
         metrics = {"diverged": bool(g2p.diverged[0]),
                    "train_mse": curves["train_mse"][0].tolist(), "val_mse": curves["val_mse"][0].tolist()}
+        names = g2p.layout.joints
+        for task, rec in attempts.items():
+            for key, err in ((f"rmse_{task}", g2p.rmse(rec)[0]), (f"baseline_rmse_{task}", g2p.baseline_rmse(goals[task])[0])):
+                metrics[key] = {j: float(e) for j, e in zip(names, err)} | {"mean": float(err.mean())}
+        if not body.is_leg:  # (the recordings draw the leg; another body's attempts are in the figures)
+            _figures(run_dir, curves, attempts, g2p.dt, names)
+            log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
+            return metrics
         model = make_model("air", k, **cfg.model)
         for task, rec in attempts.items():
-            err = g2p.rmse(rec)[0]
-            metrics[f"rmse_{task}"] = {"hip": float(err[0]), "knee": float(err[1]), "mean": float(err.mean())}
             joints = rec["joint_pos"][0].numpy()
             # (series tendons' sliders drawn unstretched: the attempt records their energy)
             qpos = np.concatenate([joints, np.zeros((len(joints), model.nq - joints.shape[1]))], axis=1)
@@ -115,7 +125,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
                               name=f"tendon_rl_g2p_{task}_k{stiffness_text(k)}_s{cfg.seed}",
                               extra_scalars={k: rec[k][0].numpy()
                                              for k in ("muscle_force", "spring_force", "elastic_energy")})
-        _figures(run_dir, curves, attempts, g2p.dt)
+        _figures(run_dir, curves, attempts, g2p.dt, names)
         log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
     return metrics
 

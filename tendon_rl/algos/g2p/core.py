@@ -18,13 +18,15 @@ from tendon_rl.algos.babbling import BabblingCollector, ReplayPolicy
 from tendon_rl.algos.configs import G2PConfig
 from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
-from tendon_rl.envs.tasks import PHYSICS_DT
+from tendon_rl.envs import bodies
+from tendon_rl.envs.tasks import PHYSICS_DT, Layout
 OPEN_LOOP_CHUNK = 500  # samples per simulation in one collected batch of an attempt (at most)
 
 
 def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts", progress: bool = True,
               **model_options) -> TensorDict:
-    """Play ``[N, T, 3]`` activations open-loop on the ``air`` body from the initial pose.
+    """Play ``[N, T, m]`` activations open-loop on the ``air`` leg (or the body named in
+    ``model_options``) from the initial pose.
 
     One batched simulation, driven by a TorchRL ``Collector``; returns ``[N, T]`` with
     ``joint_pos`` (after each sample), ``tendon_length``, ``tendon_force``,
@@ -53,15 +55,26 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
 
 
 class G2P:
-    """A batch of G2P runs, one per (stiffness, seed); seeds pair runs across stiffness."""
+    """A batch of G2P runs, one per (stiffness, seed); seeds pair runs across stiffness.
+
+    ``model_options`` may name a ``body`` (:mod:`tendon_rl.envs.bodies`; the leg by
+    default): the map then goes from the kinematics of its n joints (3n) to its m
+    actuators' controls, each scaled from its control range to the sigmoid's [0, 1]."""
 
     def __init__(self, cfg: G2PConfig, seeds, progress: bool = True, **model_options):
+        from tendon_rl.envs.model import make_model
+
         self.cfg, self.seeds, self.progress = cfg, list(seeds), progress
         self.model_options = model_options
-        # The control period of the air tasks: one physics step.
-        self.dt = float(model_options.get("timestep", PHYSICS_DT))
+        self.layout = Layout.of(make_model(**model_options), model_options.get("body", "leg"))
+        if self.layout.is_leg:
+            # The control period of the air tasks: one physics step.
+            self.dt = float(model_options.get("timestep", PHYSICS_DT))
+        else:
+            self.dt = bodies.CONTROL_DT
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
-        inverse_map = make_inverse_map([torch_generator(r) for r in rngs], cfg.hidden)
+        inverse_map = make_inverse_map([torch_generator(r) for r in rngs], cfg.hidden,
+                                       3 * len(self.layout.joints), len(self.layout.actuators))
         self.trainer = InverseMapTrainer(inverse_map, rngs, lr=cfg.lr, batch_size=cfg.batch_size,
                                          val_fraction=cfg.val_fraction)
         self.data: TensorDict | None = None  # cumulative (kinematics, activation) per run
@@ -86,7 +99,44 @@ class G2P:
         collector.shutdown()
         self.diverged |= data["diverged"].any(-1).numpy()
         self.data = data.select("kinematics", "activation")
+        if not self.layout.is_leg:
+            self.data["activation"] = self._unit(data["activation"])
         return data
+
+    def _unit(self, controls):
+        """Controls scaled from each actuator's control range to [0, 1], the map's outputs."""
+        lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
+        return (controls - torch.as_tensor(lo, dtype=torch.float32)) / torch.as_tensor(hi - lo, dtype=torch.float32)
+
+    def predict(self, kinematics: np.ndarray) -> np.ndarray:
+        """The controls ``[R, T, m]`` the maps give for ``[R, T, 3n]`` kinematics."""
+        out = self.trainer.predict(kinematics)
+        if self.layout.is_leg:
+            return out
+        lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
+        return (lo + (hi - lo) * out).astype(out.dtype)
+
+    def cyclical_target(self, n_samples: int) -> np.ndarray:
+        """The body's cyclical target ``[T, n]``: the leg's published ellipse, else
+        :func:`tendon_rl.targets.sinusoids` within each joint's range."""
+        if self.layout.is_leg:
+            return targets.cyclical(n_samples)
+        return targets.sinusoids(self.layout.joint_range, n_samples, self.dt)
+
+    def p2p_target(self, seed: int, n_samples: int, levels: int) -> np.ndarray:
+        """The body's point-to-point target of a run seeded ``seed``, within its joints' ranges."""
+        if self.layout.is_leg:
+            return targets.p2p_target(seed, n_samples, levels)
+        return targets.p2p_target(seed, n_samples, levels, ranges=self.layout.joint_range)
+
+    def baseline_rmse(self, target_angles: np.ndarray) -> np.ndarray:
+        """RMSE per run and joint ``[R, n]`` of holding the initial posture (qpos0) on the
+        targets ``[R, T, n]``: what an attempt has to beat."""
+        from tendon_rl.envs.model import make_model
+
+        q0 = make_model(**self.model_options).qpos0[self.layout.leg]
+        target = np.asarray(target_angles, dtype=np.float64)
+        return targets.rmse(target, np.broadcast_to(q0, target.shape), self.cfg.rmse_skip)
 
     def fit(self, epochs: int | None = None) -> dict[str, np.ndarray]:
         """Train (or continue training) every map on its cumulative data; MSE per epoch ``[R, epochs]``."""
@@ -95,14 +145,14 @@ class G2P:
             return self.trainer.fit(self.data, epochs, progress=bar)
 
     def attempt(self, target_angles: np.ndarray, stiffness, desc: str = "attempt") -> TensorDict:
-        """Run each map open-loop on its target ``[R, T, 2]`` (rad) at its stiffness.
+        """Run each map open-loop on its target ``[R, T, n]`` (rad) at its stiffness.
 
         Returns the recorded attempt (see :func:`open_loop`) with ``target`` and the
         activations that were applied (``command``).
         """
         target_angles = np.array(target_angles, dtype=np.float64)  # also makes a broadcast view writable
         kin = targets.kinematics(target_angles, self.dt)
-        command = self.trainer.predict(kin)
+        command = self.predict(kin)
         rec = open_loop(command, stiffness, self.seeds, desc=desc, progress=self.progress, **self.model_options)
         rec["target"] = torch.as_tensor(target_angles, dtype=torch.float32)
         rec["command"] = torch.as_tensor(command, dtype=torch.float32)
@@ -110,7 +160,7 @@ class G2P:
         return rec
 
     def rmse(self, attempt: TensorDict) -> np.ndarray:
-        """RMSE per run and joint ``[R, 2]`` of an attempt, ignoring its first ``rmse_skip``."""
+        """RMSE per run and joint ``[R, n]`` of an attempt, ignoring its first ``rmse_skip``."""
         return targets.rmse(attempt["target"].numpy().astype(np.float64),
                             attempt["joint_pos"].numpy().astype(np.float64), self.cfg.rmse_skip)
 
@@ -119,8 +169,10 @@ class G2P:
         cumulative set, leaving out its first ``refine_drop`` of samples."""
         kin = targets.kinematics(attempt["joint_pos"].numpy().astype(np.float64), self.dt)
         start = int(round(self.cfg.refine_drop * kin.shape[1]))
+        command = attempt["command"][:, start:].clone()
         new = TensorDict(kinematics=torch.as_tensor(kin[:, start:], dtype=torch.float32),
-                         activation=attempt["command"][:, start:].clone(), batch_size=[self.runs, kin.shape[1] - start])
+                         activation=command if self.layout.is_leg else self._unit(command),
+                         batch_size=[self.runs, kin.shape[1] - start])
         self.data = torch.cat([self.data, new], dim=1)
 
     def refine(self, attempt: TensorDict) -> dict[str, np.ndarray]:
@@ -133,6 +185,7 @@ class G2P:
         index = torch.as_tensor(index)
         out = G2P.__new__(G2P)
         out.cfg, out.dt, out.progress, out.model_options = self.cfg, self.dt, self.progress, self.model_options
+        out.layout = self.layout
         out.seeds = [self.seeds[i] for i in index.tolist()]
         out.diverged = self.diverged[index.numpy()].copy()
         out.data = None if self.data is None else self.data[index].clone()

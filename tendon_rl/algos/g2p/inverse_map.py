@@ -1,4 +1,4 @@
-"""The inverse map of G2P: kinematics (6) -> muscle activations (3), and its training.
+"""The inverse map of G2P: kinematics (6; 3n) -> muscle activations (3; m), and its training.
 
 An ensemble of E independent maps lives in stacked parameters ``[E, ...]`` and runs as
 batched matrix products: member e reads ``x[e]`` and writes ``y[e]``. Each member has
@@ -20,11 +20,12 @@ from torchrl.objectives import LossModule
 from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
 
 
-def make_inverse_map(generators: list[torch.Generator], hidden: int = 15) -> TensorDictModule:
+def make_inverse_map(generators: list[torch.Generator], hidden: int = 15, inputs: int = 6,
+                     outputs: int = 3) -> TensorDictModule:
     """The inverse map(s), 6 -> hidden (ReLU) -> 3 (sigmoid), Glorot-uniform weights and zero
     biases, no normalisation, as a TensorDictModule: ``kinematics`` -> ``activation_pred``,
-    batch ``[E, B]``."""
-    return TensorDictModule(EnsembleMLP(generators, (6, hidden, 3), activation="relu", output="sigmoid"),
+    batch ``[E, B]``. A body of n joints and m actuators: 3n -> hidden -> m."""
+    return TensorDictModule(EnsembleMLP(generators, (inputs, hidden, outputs), activation="relu", output="sigmoid"),
                             in_keys=["kinematics"], out_keys=["activation_pred"])
 
 
@@ -119,7 +120,8 @@ class InverseMapTrainer:
         src = self.inverse_map.module
         out = InverseMapTrainer.__new__(InverseMapTrainer)
         out.batch_size, out.val_fraction = self.batch_size, self.val_fraction
-        out.inverse_map = make_inverse_map([torch.Generator() for _ in range(len(index))], src.sizes[1])
+        out.inverse_map = make_inverse_map([torch.Generator() for _ in range(len(index))], src.sizes[1],
+                                           src.sizes[0], src.sizes[-1])
         out.loss = InverseMapLoss(out.inverse_map)
         out.optimizer = torch.optim.Adam(out.inverse_map.parameters(), **{
             k: v for k, v in self.optimizer.param_groups[0].items() if k in ("lr", "betas", "eps")})

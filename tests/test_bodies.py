@@ -1,0 +1,165 @@
+"""Bodies other than the leg: myo-sim's elbow and fingers and any MJCF, their parallel springs,
+targets, babbling and the errors of a model that lacks a part."""
+
+import importlib.resources
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from tendon_rl import targets
+from tendon_rl.algos.babbling import babbling_signal
+from tendon_rl.envs import bodies, make_model
+from tendon_rl.envs import tasks as T
+
+MYO = Path(str(importlib.resources.files("myo_sim"))) / "models" / "legacy"
+ELBOW_MUSCLES = ("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA")
+FINGER_ACTUATORS = ("extn", "adabR", "adabL", "mflx", "dflx")
+
+# What each of myo-sim's files holds (read from its XML by hand): joints, actuators, their tendons.
+EXPECTED = {
+    "myoelbow": (MYO / "elbow/myoelbow_1dof6muscles.xml", ("r_elbow_flex",), ELBOW_MUSCLES,
+                 tuple(f"{m}_tendon" for m in ELBOW_MUSCLES)),
+    "motorfinger": (MYO / "finger/motorfinger_v0.xml", ("IFadb", "IFmcp", "IFpip", "IFdip"), FINGER_ACTUATORS,
+                    FINGER_ACTUATORS),
+    "myofinger": (MYO / "finger/myofinger_v0.xml", ("IFadb", "IFmcp", "IFpip", "IFdip"), FINGER_ACTUATORS,
+                  FINGER_ACTUATORS),
+}
+
+# A small tendon-driven MJCF body: one hinge, two antagonist tendons, two motors.
+TWO_TENDONS = """<mujoco><option timestep="0.005"/>
+<worldbody><site name="a" pos="0.05 0 0.1"/><site name="b" pos="-0.05 0 0.1"/>
+<body name="link"><joint name="hinge" type="hinge" axis="0 1 0" range="-1 1"/>{extra_joint}
+<geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02"/>
+<site name="c" pos="0.05 0 -0.1"/><site name="d" pos="-0.05 0 -0.1"/></body></worldbody>
+<tendon><spatial name="front"><site site="a"/><site site="c"/></spatial>
+<spatial name="back"><site site="b"/><site site="d"/></spatial></tendon>
+<actuator>{actuators}</actuator></mujoco>"""
+MOTORS = ('<motor name="pull_front" tendon="front" ctrlrange="-1 0" gear="5"/>'
+          '<motor name="pull_back" tendon="back" ctrlrange="-1 0" gear="5"/>')
+
+
+def _mjcf(tmp_path, actuators=MOTORS, extra_joint=""):
+    path = tmp_path / f"body{len(list(tmp_path.iterdir()))}.xml"
+    path.write_text(TWO_TENDONS.format(actuators=actuators, extra_joint=extra_joint))
+    return {"name": "mjcf", "path": str(path)}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_myo_sim_bodies_load_with_their_parts_from_the_installed_package(name):
+    path, joints, actuators, tendons = EXPECTED[name]
+    body = bodies.get(name)
+    assert Path(body.path) == path  # read where myo-sim is installed, not a copy
+    model = make_model(body=name)
+    p = bodies.parts(name, model)
+    assert (p.joints, p.actuators, p.tendons) == (joints, actuators, tendons)
+    layout = T.Layout.of(model, name)
+    assert layout.joints == joints and len(layout.leg) == len(joints) and len(layout.tendons) == len(actuators)
+    assert model.opt.timestep == 0.002 and bodies.frame_skip(name, model.opt.timestep) == 5
+
+
+def _spring_law(model, raw, k_by_tendon, poly=(0.0, 0.0), tension_only=False, seed=0):
+    """qfrc_spring against J^T f at random poses, f written here: f = -(K x + b x^2 + c x^3)
+    for x = L - L0, L0 the tendon's length in the file's own model at qpos0 (for a
+    tension-only spring, no force when x < 0)."""
+    d0 = mujoco.MjData(raw)
+    mujoco.mj_forward(raw, d0)
+    data, rng = mujoco.MjData(model), np.random.default_rng(seed)
+    sprung = k_by_tendon > 0
+    for _ in range(3):
+        for j in range(model.njnt):
+            data.qpos[model.jnt_qposadr[j]] = rng.uniform(*model.jnt_range[j])
+        mujoco.mj_forward(model, data)
+        x = data.ten_length - d0.ten_length
+        if tension_only:
+            x = np.maximum(x, 0.0)
+        f = -np.where(sprung, k_by_tendon * x + poly[0] * x**2 + poly[1] * x**3, 0.0)
+        np.testing.assert_allclose(data.qfrc_spring, bodies.tendon_jacobian(model, data).T @ f,
+                                   rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["myoelbow", "motorfinger"])
+def test_each_actuated_tendon_gets_a_parallel_spring_resting_at_its_qpos0_length(name):
+    raw = mujoco.MjModel.from_xml_path(str(EXPECTED[name][0]))
+    ks = np.linspace(200.0, 2000.0, raw.nu)  # one K per tendon, in the body's (actuators') order
+    model = make_model(body=name, stiffness=list(ks))
+    per_tendon = np.zeros(raw.ntendon)
+    per_tendon[raw.actuator_trnid[:, 0]] = ks  # actuator i's tendon gets the i-th value
+    np.testing.assert_array_equal(model.tendon_stiffness, per_tendon)
+    np.testing.assert_array_equal(model.tendon_damping[raw.actuator_trnid[:, 0]], 100.0)
+    _spring_law(model, raw, per_tendon)
+    # tension-only with the polynomial: slack when short, K x + b x^2 + c x^3 when stretched
+    tension = make_model(body=name, stiffness=800.0, spring="tension_only", stiffness_poly=[3e4, 2e6])
+    _spring_law(tension, raw, np.where(per_tendon > 0, 800.0, 0.0), poly=(3e4, 2e6), tension_only=True)
+
+
+def test_series_tendons_and_a_stiffness_per_tendon_follow_the_body():
+    with pytest.raises(ValueError, match="^series_stiffness is the leg's .*body=myoelbow"):
+        make_model(body="myoelbow", series_stiffness=5000.0)
+    with pytest.raises(ValueError, match=r"^stiffness must be a number or 5 numbers \(extn, adabR, adabL, mflx, "
+                                         r"dflx\), each finite and >= 0 \(N/m\); got 3 values$"):
+        make_model(body="motorfinger", stiffness=[1.0, 2.0, 3.0])
+
+
+def test_cyclical_target_of_a_body_is_a_sinusoid_per_joint_in_80_percent_of_its_range_phase_shifted():
+    ranges = np.array([[-0.4, 0.4], [-0.4, 1.0], [0.0, 1.0], [0.0, 1.0]])
+    dt, n = 0.01, 1000  # 10 s at 0.7 Hz: 7 whole cycles
+    q = targets.sinusoids(ranges, n, dt)
+    assert q.shape == (n, 4)
+    centre, half = ranges.mean(1), 0.4 * (ranges[:, 1] - ranges[:, 0])
+    np.testing.assert_allclose(q.max(0), centre + half, rtol=0, atol=1e-3 * half.max())
+    np.testing.assert_allclose(q.min(0), centre - half, rtol=0, atol=1e-3 * half.max())
+    np.testing.assert_allclose(q[0], centre + half * np.sin(2 * np.pi * np.arange(4) / 4), atol=1e-12)
+    # joint j leads joint 0 by j quarter cycles, at the leg's 0.7 Hz
+    t = np.arange(n) * dt
+    for j in range(4):
+        want = centre[j] + half[j] * np.sin(2 * np.pi * 0.7 * t + j * np.pi / 2)
+        np.testing.assert_allclose(q[:, j], want, atol=1e-12)
+    # and the leg keeps its published ellipse (hip pi/3 sin, knee -pi/4 (1 - cos)), not its joints' ranges
+    leg, t = targets.cyclical(300), np.arange(300) * 0.01
+    np.testing.assert_allclose(leg, np.stack([np.pi / 3 * np.sin(1.4 * np.pi * t),
+                                              -np.pi / 4 * (1 - np.cos(1.4 * np.pi * t))], 1), atol=1e-12)
+
+
+def test_babbling_of_a_body_stays_in_each_actuators_control_range_and_the_leg_babbles_as_before():
+    ranges = np.array([[-1.0, 0.0], [0.001, 1.0], [-2.0, -1.0]])
+    a = babbling_signal(np.random.default_rng(0), 5000, 0.01, ranges)
+    assert a.shape == (5000, 3)
+    assert ((a >= ranges[:, 0]) & (a <= ranges[:, 1])).all()
+    np.testing.assert_array_equal(a[0], [0.0, 0.001, -1.0])  # 0, clipped into each range, until the first jump
+    assert 0.005 < (np.diff(a, axis=0) != 0).mean() < 0.015  # piecewise constant, ~1 jump per 100 samples
+    # the same draws as the leg's [0, 1) levels, scaled into each range
+    unit = babbling_signal(np.random.default_rng(0), 5000, 0.01, np.array([[0.0, 1.0]] * 3))
+    moved = np.arange(5000)[:, None] >= np.argmax(np.diff(np.vstack([np.zeros((1, 3)), unit]), axis=0) != 0, 0)
+    np.testing.assert_allclose(np.where(moved, a, 0), np.where(moved, ranges[:, 0] + np.ptp(ranges, 1) * unit, 0),
+                               atol=1e-12)
+    np.testing.assert_array_equal(babbling_signal(np.random.default_rng(0), 50, 0.01, np.array([[0.0, 1.0]] * 3)),
+                                  babbling_signal(np.random.default_rng(0), 50, 0.01))
+
+
+def test_an_mjcf_body_finds_its_parts_and_names_what_is_missing(tmp_path):
+    body = _mjcf(tmp_path)
+    model = make_model(body=body, stiffness=300.0)
+    assert bodies.parts(body, model) == bodies.Parts(("hinge",), ("pull_front", "pull_back"), ("front", "back"))
+    assert model.opt.timestep == 0.005 and bodies.frame_skip(body, 0.005) == 2
+    raw = mujoco.MjModel.from_xml_path(body["path"])
+    _spring_law(model, raw, np.array([300.0, 300.0]))
+    errors = [
+        (dict(body, actuators=["pull_back"], joints=["nope"]), "^body=mjcf: the model has no joint 'nope'$"),
+        (_mjcf(tmp_path, actuators=""), "^body=mjcf: the model has no actuators$"),
+        (_mjcf(tmp_path, actuators=MOTORS + '<motor name="direct" joint="hinge"/>'),
+         "^body=mjcf: actuator 'direct' pulls no tendon"),
+        (_mjcf(tmp_path, extra_joint='<body><joint name="free_spin" type="hinge" range="-1 1"/>'
+                                     '<geom size="0.01"/></body>'),
+         r"^body=mjcf: no tendon drives joint 'free_spin' \(name the driven ones with body.joints=\[...\]\)$"),
+        ({"name": "mjcf"}, r"^body=mjcf needs body.path=FILE"),
+        ({"name": "mjcf", "path": str(tmp_path / "absent.xml")}, "^body.path must be an MJCF file; .* does not exist$"),
+        ("arm", "^body must be one of leg, myoelbow, motorfinger, myofinger, mjcf; got 'arm'$"),
+    ]
+    for bad, message in errors:
+        with pytest.raises(ValueError, match=message):
+            make_model(body=bad)
+    # named parts: a subset of the actuators (and their tendons); the rest get no spring
+    one = make_model(body=dict(body, actuators=["pull_back"]), stiffness=300.0)
+    np.testing.assert_array_equal(one.tendon_stiffness, [0.0, 300.0])
