@@ -31,11 +31,14 @@ LEG_RANGES = ((-np.pi / 3, np.pi / 3), (-np.pi / 2, 0.0))  # hip, knee
 def sinusoids(ranges, n_samples: int, dt: float) -> np.ndarray:
     """The cyclical target of a body other than the leg: one sinusoid per joint at
     :data:`CYCLICAL_FREQUENCY`, spanning the middle :data:`SPAN` of its range
-    (``ranges``: ``[n, 2]``), joint j's phase shifted by 2 pi j / n."""
+    (``ranges``: ``[n, 2]``). As the leg's knee leads its hip by a quarter cycle, the
+    joints of a chain share one quarter cycle: joint j leads the first by
+    (pi / 2) j / (n - 1). (A finger's pip and dip, flexed by one tendon, cannot move
+    in antiphase: a shift of 2 pi j / n would ask them to.)"""
     r = np.asarray(ranges, dtype=np.float64)
     n = len(r)
     t = np.arange(n_samples) * dt
-    phase = 2 * np.pi * CYCLICAL_FREQUENCY * t[:, None] + 2 * np.pi * np.arange(n) / n
+    phase = 2 * np.pi * CYCLICAL_FREQUENCY * t[:, None] + np.pi / 2 * np.arange(n) / max(n - 1, 1)
     return r.mean(axis=1) + 0.5 * SPAN * (r[:, 1] - r[:, 0]) * np.sin(phase)
 
 

@@ -28,7 +28,7 @@ EXPECTED = {
 }
 
 # A small tendon-driven MJCF body: one hinge, two antagonist tendons, two motors.
-TWO_TENDONS = """<mujoco><option timestep="0.005"/>
+TWO_TENDONS = """<mujoco><compiler angle="radian"/><option timestep="0.005"/>
 <worldbody><site name="a" pos="0.05 0 0.1"/><site name="b" pos="-0.05 0 0.1"/>
 <body name="link"><joint name="hinge" type="hinge" axis="0 1 0" range="-1 1"/>{extra_joint}
 <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02"/>
@@ -110,11 +110,11 @@ def test_cyclical_target_of_a_body_is_a_sinusoid_per_joint_in_80_percent_of_its_
     centre, half = ranges.mean(1), 0.4 * (ranges[:, 1] - ranges[:, 0])
     np.testing.assert_allclose(q.max(0), centre + half, rtol=0, atol=1e-3 * half.max())
     np.testing.assert_allclose(q.min(0), centre - half, rtol=0, atol=1e-3 * half.max())
-    np.testing.assert_allclose(q[0], centre + half * np.sin(2 * np.pi * np.arange(4) / 4), atol=1e-12)
-    # joint j leads joint 0 by j quarter cycles, at the leg's 0.7 Hz
+    np.testing.assert_allclose(q[0], centre + half * np.sin(np.pi / 6 * np.arange(4)), atol=1e-12)
+    # joint j leads joint 0 by j / 3 of a quarter cycle (the last by a quarter, as the leg's knee), at 0.7 Hz
     t = np.arange(n) * dt
     for j in range(4):
-        want = centre[j] + half[j] * np.sin(2 * np.pi * 0.7 * t + j * np.pi / 2)
+        want = centre[j] + half[j] * np.sin(2 * np.pi * 0.7 * t + j * np.pi / 6)
         np.testing.assert_allclose(q[:, j], want, atol=1e-12)
     # and the leg keeps its published ellipse (hip pi/3 sin, knee -pi/4 (1 - cos)), not its joints' ranges
     leg, t = targets.cyclical(300), np.arange(300) * 0.01

@@ -2,6 +2,8 @@
 # (tendon_rl/experiments/configs.py), with its published defaults; `--help` lists them.
 defaults:
   - experiment: stiffness_sweep
+  # body=NAME (stiffness_sweep): leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE)
+  - body: leg
   - override hydra/job_logging: none
   - _self_
 

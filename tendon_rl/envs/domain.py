@@ -28,9 +28,9 @@ from dm_control.utils import containers
 from dm_env import specs
 from dm_control import mujoco as dm_mujoco
 
-from tendon_rl.envs import rendering
+from tendon_rl.envs import bodies, rendering
 from tendon_rl.envs import tasks as T
-from tendon_rl.envs.model import JOINTS, TENDONS, check_tendon_stiffness, model_xml
+from tendon_rl.envs.model import check_tendon_stiffness, make_model, model_xml
 
 SUITE = containers.TaggedTasks()
 
@@ -50,6 +50,7 @@ class Physics(dm_mujoco.Physics):
     """
 
     diverged = False
+    body = bodies.get()  # the leg; load() sets another body's
 
     def step(self, nstep: int = 1) -> None:
         warned = False
@@ -84,37 +85,39 @@ class Physics(dm_mujoco.Physics):
 
     def copy(self, share_model: bool = False) -> "Physics":
         new = super().copy(share_model=share_model)
-        new.diverged = self.diverged
+        new.diverged, new.body = self.diverged, self.body
         return new
 
     def __getstate__(self):
-        return {"data": super().__getstate__(), "diverged": self.diverged}
+        return {"data": super().__getstate__(), "diverged": self.diverged, "body": self.body}
 
     def __setstate__(self, state):
+        self.body = state.get("body", bodies.get())
         super().__setstate__(state["data"])
         self.diverged = state["diverged"]
 
     @functools.cached_property
     def layout(self) -> T.Layout:
-        return T.Layout.of(self.model.ptr)
+        return T.Layout.of(self.model.ptr, self.body)
 
     @property
     def stiffness(self) -> np.ndarray:
         """Parallel tendon stiffness K of each tendon, N/m (writable)."""
-        return self.named.model.tendon_stiffness[list(TENDONS)]
+        return self.named.model.tendon_stiffness[list(self.layout.tendon_names)]
 
     def set_stiffness(self, stiffness) -> None:
-        """K, N/m: one number for the three tendons, or three (T0, T1, T2)."""
-        self.named.model.tendon_stiffness[list(TENDONS)] = check_tendon_stiffness(stiffness)
+        """K, N/m: one number for the body's tendons, or one per tendon (the leg's T0, T1, T2)."""
+        names = list(self.layout.tendon_names)
+        self.named.model.tendon_stiffness[names] = check_tendon_stiffness(stiffness, tendons=names)
 
     def joint_angles(self) -> np.ndarray:
-        return self.named.data.qpos[list(JOINTS)].copy()
+        return self.named.data.qpos[list(self.layout.joints)].copy()
 
     def joint_velocities(self) -> np.ndarray:
-        return self.named.data.qvel[list(JOINTS)].copy()
+        return self.named.data.qvel[list(self.layout.joints)].copy()
 
     def tendon_lengths(self) -> np.ndarray:
-        return self.named.data.ten_length[list(TENDONS)].copy()
+        return self.named.data.ten_length[list(self.layout.tendon_names)].copy()
 
     def activations(self) -> np.ndarray:
         return self.data.act.copy()
@@ -127,8 +130,9 @@ class Physics(dm_mujoco.Physics):
     def observe(self) -> dict[str, np.ndarray]:
         """The named observation entries shared with the other interfaces (no target)."""
         m, d = self.model, self.data
-        obs = T.observe(self.layout, d.qpos[None], d.qvel[None], d.act[None],
-                        d.ten_length[None], d.ten_velocity[None], d.actuator_force[None], m.tendon_stiffness)
+        obs = T.observe(self.layout, d.qpos[None], d.qvel[None], d.act[None], d.ten_length[None],
+                        d.ten_velocity[None], d.actuator_force[None], m.tendon_stiffness[self.layout.tendons],
+                        ctrl=d.ctrl[None])
         return {k: v[0] for k, v in obs.items()}
 
     def tendon_forces(self) -> np.ndarray:
@@ -154,15 +158,27 @@ class LegTask(base.Task):
         physics.data.qvel[:] = qvel
         physics.data.act[:] = 0.0
         physics.data.ctrl[:] = 0.0
-        self._target = self.spec.target(self.random)
+        self._target = self.spec.target(self.random, physics.layout, physics.timestep() * self.spec.n_sub_steps)
         super().initialize_episode(physics)
         # After super(): base.Task.initialize_episode calls after_step, which counts a step.
         self._step = 0
 
     def before_step(self, action, physics: Physics):
-        a = T.check_action(action, shape=(physics.model.nu,))
+        layout = physics.layout
+        a = T.check_action(action, shape=(len(layout.actuators),), layout=layout)
         self._x_before = physics.chassis_x()
-        super().before_step(a, physics)
+        if layout.is_leg:
+            super().before_step(a, physics)
+        else:  # the body's actuators, in its order; any others rest
+            physics.data.ctrl[:] = 0.0
+            physics.data.ctrl[layout.actuators] = a
+
+    def action_spec(self, physics: Physics):
+        layout = physics.layout
+        if layout.is_leg:
+            return super().action_spec(physics)
+        return specs.BoundedArray((len(layout.actuators),), np.float64, layout.ctrlrange[:, 0],
+                                  layout.ctrlrange[:, 1], name="\t".join(layout.actuator_names))
 
     def after_step(self, physics: Physics):
         self._step += 1
@@ -207,11 +223,13 @@ class LegTask(base.Task):
 
 
 def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
-         environment_kwargs: dict | None = None, **options) -> control.Environment:
+         environment_kwargs: dict | None = None, body="leg", **options) -> control.Environment:
     """A dm_control environment of ``task`` (see :data:`SUITE`), by the suite's conventions.
 
     Args:
       stiffness, options: the model's parameters (:func:`tendon_rl.envs.model.make_model`).
+      body: ``leg`` (the paper's), ``myoelbow``, ``motorfinger``, ``myofinger`` or an MJCF
+        body (:func:`tendon_rl.envs.bodies.get`); the leg's walk and locomotion tasks are its own.
       time_limit: episode length in seconds, as in dm_control's suite; None: the task's own
         (its number of control steps, whatever the control timestep); ``float("inf")``: none.
       random: the task's random stream: a seed, a ``np.random.RandomState`` or None.
@@ -219,11 +237,18 @@ def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
         a multiple of the physics timestep) or ``n_sub_steps`` (default: the task's action
         repeat), ``flat_observation``, ``legacy_step``.
     """
-    spec = T.get_task(task)
+    b = bodies.get(body)
+    spec = T.get_task(task, b)
     env_kwargs = dict(environment_kwargs or {})
     if "time_limit" in env_kwargs:
         raise TypeError("give time_limit as load()'s own keyword (seconds), not in environment_kwargs")
-    physics = Physics.from_xml_string(*get_model_and_assets(spec.variant, stiffness, **options))
+    if b.is_leg:
+        physics = Physics.from_xml_string(*get_model_and_assets(spec.variant, stiffness, **options))
+    else:
+        physics = Physics.from_model(dm_mujoco.wrapper.MjModel(make_model(stiffness=stiffness, body=b, **options)))
+        physics.body = b
+        # its control period: several physics steps (frame skip), as in the batched env
+        spec = dataclasses.replace(spec, n_sub_steps=spec.n_sub_steps * bodies.frame_skip(b, physics.timestep()))
     if "control_timestep" in env_kwargs and "n_sub_steps" in env_kwargs:
         raise ValueError("Both n_sub_steps and control_timestep were supplied.")
     if "control_timestep" in env_kwargs:
@@ -254,9 +279,9 @@ def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
 
 def _factory(name: str):
     def factory(stiffness=0.0, time_limit: float | None = None, random=None,
-                environment_kwargs: dict | None = None, **options):
+                environment_kwargs: dict | None = None, body="leg", **options):
         return load(name, stiffness, time_limit=time_limit, random=random,
-                    environment_kwargs=environment_kwargs, **options)
+                    environment_kwargs=environment_kwargs, body=body, **options)
     factory.__name__ = name
     factory.__doc__ = (f"{T.TASKS[name].description}. Keywords: those of dm_control's suite factories "
                        "(time_limit in s, random, environment_kwargs) and the model's (see load).")

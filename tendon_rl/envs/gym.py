@@ -2,6 +2,7 @@
 
     import gymnasium, tendon_rl
     env = gymnasium.make("tendon_rl/TendonLegLocomotion-v0", stiffness=5000)
+    env = gymnasium.make("tendon_rl/TendonLegCyclical-v0", body="myoelbow", stiffness=500)
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
@@ -56,6 +57,8 @@ class TendonLegGymEnv(gymnasium.Env):
     Args:
       task: babble, cyclical, p2p, walk or locomotion.
       stiffness: the parallel tendon stiffness K, N/m.
+      body: ``leg`` (the paper's), ``myoelbow``, ``motorfinger``, ``myofinger`` or an MJCF
+        body (:func:`tendon_rl.envs.bodies.get`); walk and locomotion are the leg's.
       render_mode: None or ``"rgb_array"`` (needs a MuJoCo GL backend).
       model_options: the model options of :func:`tendon_rl.envs.model.make_model`
         (``tendon_damping``, ``integrator``, ``timestep``).
@@ -66,7 +69,7 @@ class TendonLegGymEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
-    def __init__(self, task: str, stiffness: float = 0.0, render_mode: str | None = None,
+    def __init__(self, task: str, stiffness: float = 0.0, render_mode: str | None = None, body="leg",
                  **model_options):
         from tendon_rl.envs import domain  # the physics, imported only when an env is made
 
@@ -77,7 +80,7 @@ class TendonLegGymEnv(gymnasium.Env):
             from tendon_rl.envs.rendering import check_gl
 
             check_gl()  # no GL backend: say what to set now, not at the first render()
-        self._env = domain.load(task, stiffness, random=None, **model_options)
+        self._env = domain.load(task, stiffness, random=None, body=body, **model_options)
         self.task_name = task
         self.render_mode = render_mode
         self.metadata = {**self.metadata,
@@ -131,10 +134,10 @@ class TendonLegGymEnv(gymnasium.Env):
         terminated = diverged or (time_step.last() and time_step.discount == 0.0)
         truncated = time_step.last() and not terminated
         self._episode_over = time_step.last()
-        # Activations outside [0, 1] are clipped by MuJoCo (gymnasium's Box convention);
+        # Activations outside [0, 1] (controls outside their range) are clipped by MuJoCo (gymnasium's Box convention);
         # info says when that happened.
-        a = np.asarray(action)
-        clipped = bool(((a < 0) | (a > 1)).any())
+        a, low, high = np.asarray(action), self.action_space.low, self.action_space.high
+        clipped = bool(((a < low) | (a > high)).any())
         return obs, float(time_step.reward), bool(terminated), bool(truncated), {"diverged": diverged,
                                                                                   "action_clipped": clipped}
 
@@ -142,7 +145,8 @@ class TendonLegGymEnv(gymnasium.Env):
         if self.render_mode == "rgb_array":
             from tendon_rl.envs.model import CAMERA  # imported with the physics, not at registration
 
-            return self._env.physics.render(height=480, width=640, camera_id=CAMERA)
+            camera = CAMERA if self.physics.layout.is_leg else -1  # another body: MuJoCo's free camera
+            return self._env.physics.render(height=480, width=640, camera_id=camera)
         return None
 
     def close(self):

@@ -40,7 +40,10 @@ def single_spaces(task: T.Task, layout: T.Layout) -> tuple[spaces.Dict, spaces.B
     """The observation and action spaces of one simulation, as the single gymnasium env's."""
     obs = spaces.Dict({k: spaces.Box(-np.inf, np.inf, shape=s, dtype=np.float32)
                        for k, s in T.observation_shapes(layout, task).items()}, sort_keys=False)
-    return obs, spaces.Box(0.0, 1.0, shape=(3,), dtype=np.float32)
+    if layout.is_leg:
+        return obs, spaces.Box(0.0, 1.0, shape=(3,), dtype=np.float32)
+    lo, hi = layout.ctrlrange[:, 0].astype(np.float32), layout.ctrlrange[:, 1].astype(np.float32)
+    return obs, spaces.Box(lo, hi, shape=lo.shape, dtype=np.float32)
 
 
 class TendonLegVectorEnv(VectorEnv):
@@ -57,7 +60,7 @@ class TendonLegVectorEnv(VectorEnv):
       render_mode: None (the vector env does not render; a ``sync`` vector env of
         ``render_mode="rgb_array"`` envs does).
       nthread: ``mujoco.batch`` threads (default: one per CPU, at most ``num_envs``).
-      model_options: the model options of :func:`tendon_rl.envs.model.make_model`.
+      model_options: ``body`` and the model options of :func:`tendon_rl.envs.model.make_model`.
     """
 
     def __init__(self, task: str, num_envs: int = 1, stiffness=0.0,

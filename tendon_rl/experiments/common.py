@@ -7,10 +7,11 @@ import numpy as np
 from tendon_rl.targets import JOINT_NAMES
 
 
-def rmse_rows(base: dict, task: str, rmse: np.ndarray, step: int = 0) -> list[dict]:
-    """Rows of one run's RMSE ``[2]`` (hip, knee) and their mean."""
-    values = dict(zip(JOINT_NAMES, rmse)) | {"mean": float(np.mean(rmse))}
-    return [dict(base, task=task, step=step, joint=j, metric="rmse", value=float(v)) for j, v in values.items()]
+def rmse_rows(base: dict, task: str, rmse: np.ndarray, step: int = 0, joints=JOINT_NAMES,
+              metric: str = "rmse") -> list[dict]:
+    """Rows of one run's RMSE ``[n]`` per joint (the leg's hip, knee) and their mean."""
+    values = dict(zip(joints, rmse)) | {"mean": float(np.mean(rmse))}
+    return [dict(base, task=task, step=step, joint=j, metric=metric, value=float(v)) for j, v in values.items()]
 
 
 def curve_rows(base: dict, curves: dict) -> list[dict]:

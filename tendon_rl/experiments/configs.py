@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from tendon_rl.algos.configs import G2PConfig, PPOConfig, WalkSearchConfig
-from tendon_rl.config import SECONDS, ModelConfig
+from tendon_rl.config import SECONDS, BodyConfig, ModelConfig
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS
 from tendon_rl.fields import integer, number, option
 
@@ -52,6 +52,7 @@ class ExperimentConfig:
                                  "numbers", rule=integer(1))
     progress: bool = option(True, "progress bars")
     model: ModelConfig = field(default_factory=ModelConfig)
+    body: BodyConfig = field(default_factory=BodyConfig)  # body=NAME: the leg's, or another (stiffness_sweep)
 
 
 @dataclass

@@ -4,7 +4,9 @@ For each K and each of R Monte Carlo runs (paired across K by seed): babble -> t
 the map (20 epochs) -> a cyclical attempt -> a point-to-point attempt with the same,
 unrefined map. All K x R runs (of one batch) babble in one batched simulation, train as one ensemble
 and attempt in one batch. :func:`sweep` and :func:`rows` are this protocol for any model
-options, which the elasticity experiment runs once per spring kind.
+options, which the elasticity experiment runs once per spring kind. On a body other than
+the leg (``body=``) the targets are its own, the rows name its joints, and each run adds
+``baseline_rmse`` rows: holding the initial posture on the same targets.
 """
 
 from __future__ import annotations
@@ -13,11 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tendon_rl import targets
+from tendon_rl.algos.common import body_options
 from tendon_rl.algos.g2p.core import G2P
 from tendon_rl.experiments.common import curve_rows, rmse_rows
 from tendon_rl.seeding import run_seed
-from tendon_rl.targets import p2p_target
 
 NAME = "stiffness_sweep"
 
@@ -31,10 +32,12 @@ class Sweep:
     g2p: G2P
     curves: dict[str, np.ndarray]
     attempts: dict  # task -> recorded attempt
+    goals: dict  # task -> its targets [runs, T, joints]
 
 
 def sweep(cfg, runs, **model_options) -> Sweep:
-    """Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg`` on the leg ``model_options`` make."""
+    """Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg`` on the body ``model_options``
+    make (the leg unless they name another)."""
     c = cfg.g2p
     members = [(float(k), i) for k in cfg.stiffness for i in runs]
     stiffness = [k for k, _ in members]
@@ -43,17 +46,20 @@ def sweep(cfg, runs, **model_options) -> Sweep:
     g2p.babble(stiffness)
     curves = g2p.fit()
     n = c.attempt_samples
-    cyclical = np.broadcast_to(targets.cyclical(n), (len(members), n, 2))
-    p2p = np.stack([p2p_target(s, n, c.p2p_levels) for s in seeds])
-    attempts = {"cyclical": g2p.attempt(cyclical, stiffness, "cyclical attempts"),
-                "p2p": g2p.attempt(p2p, stiffness, "p2p attempts")}
-    return Sweep(members, g2p, curves, attempts)
+    cyclical = g2p.cyclical_target(n)
+    goals = {"cyclical": np.broadcast_to(cyclical, (len(members), *cyclical.shape)),
+             "p2p": np.stack([g2p.p2p_target(s, n, c.p2p_levels) for s in seeds])}
+    attempts = {task: g2p.attempt(goal, stiffness, f"{task} attempts") for task, goal in goals.items()}
+    return Sweep(members, g2p, curves, attempts, goals)
 
 
 def rows(s: Sweep, experiment: str = NAME, condition: str = "") -> list[dict]:
     """Result rows of a :class:`Sweep`: a diverged run's one ``diverged`` row, else its MSE
     curves and each task's RMSE."""
     errors = {task: s.g2p.rmse(a) for task, a in s.attempts.items()}
+    layout = s.g2p.layout
+    # What holding the initial posture scores on the same targets: another body's scale of "good".
+    baselines = {} if layout.is_leg else {task: s.g2p.baseline_rmse(goal) for task, goal in s.goals.items()}
     out = []
     for m, (k, i) in enumerate(s.members):
         base = dict(experiment=experiment, condition=condition, stiffness=k, run=i)
@@ -62,10 +68,12 @@ def rows(s: Sweep, experiment: str = NAME, condition: str = "") -> list[dict]:
             continue
         out += curve_rows(base, {key: v[m] for key, v in s.curves.items()})
         for task, err in errors.items():
-            out += rmse_rows(base, task, err[m])
+            out += rmse_rows(base, task, err[m], joints=layout.joints)
+        for task, err in baselines.items():
+            out += rmse_rows(base, task, err[m], joints=layout.joints, metric="baseline_rmse")
     return out
 
 
 def run(cfg, runs, checkpoint=None) -> list[dict]:
     """Rows of Monte Carlo runs ``runs`` (indices) at every stiffness of ``cfg``."""
-    return rows(sweep(cfg, runs, **cfg.model))
+    return rows(sweep(cfg, runs, **cfg.model, **body_options(cfg)))

@@ -2,7 +2,9 @@
 
 Rows: ``train_mse`` / ``val_mse`` per epoch (``step`` = 1..20, ``task`` = ``joint`` = ""),
 and ``rmse`` per task (``cyclical``, ``p2p``) and joint (``hip``, ``knee``, ``mean``) at
-``step`` = 0; ``condition`` = "".
+``step`` = 0; ``condition`` = "". A body other than the leg (``body=`` in the recorded
+config) names its own joints, adds ``baseline_rmse`` rows (holding the initial posture),
+and is tested only on the claims that apply to it (:func:`applicable`).
 """
 
 from __future__ import annotations
@@ -19,6 +21,21 @@ from tendon_rl.report.schema import rmse_mean_joint
 from tendon_rl.report.stats import compare, paired, spearman
 
 NAME = "stiffness_sweep"
+
+
+def body_name(ctx: Context) -> str:
+    """The body the sweep ran on, from its recorded config (the leg when none is recorded)."""
+    body = (ctx.config or {}).get("body") or {}
+    return body.get("name", "leg") if isinstance(body, dict) else "leg"
+
+
+def applicable(body: str) -> dict[str, str]:
+    """Why each claim of the paper does not apply to ``body`` (empty: all apply)."""
+    if body == "leg":
+        return {}
+    return {"2": (f"not applicable to body={body}: its mid-range (2k-10k N/m) is the leg's, whose tendons wrap "
+                  "10 cm pulleys on a 7.7 kg leg; the same K on another body's moment arms and masses is another "
+                  "joint stiffness, so the range has no counterpart")}
 
 
 def _claim1(ctx: Context) -> Claim:
@@ -187,14 +204,28 @@ class StiffnessSweep(ExperimentReport):
         return lines
 
     def claims(self, ctx: Context) -> list[Claim]:
+        skip = applicable(body_name(ctx))
+        if "2" in skip:
+            claim2 = _claim2(ctx)
+            claim2 = Claim("2", claim2.statement, claim2.figure,
+                           [untestable(c.name, c.statement, c.rule, skip["2"]) for c in claim2.checks])
+            return [_claim1(ctx), claim2]
         return [_claim1(ctx), _claim2(ctx)]
 
     def section(self, ctx: Context, e: pd.DataFrame) -> tuple[list[str], tuple[str, ...]]:
         lines = []
-        r = e[e["metric"] == "rmse"]
-        if len(r):
+        body = body_name(ctx)
+        if body != "leg":
+            lines += [f"Body: {body}. Claim 1 (how K shapes learning the inverse map) applies to any body and is "
+                      f"tested; claim 2 is {applicable(body)['2']}.", ""]
+        for metric, title in (("rmse", "RMSE (rad) per stiffness and task, ignoring the first 25% of samples:"),
+                              ("baseline_rmse", "Baseline: RMSE (rad) of holding the initial posture on the same "
+                               "targets (what an attempt has to beat):")):
+            r = e[e["metric"] == metric]
+            if not len(r):
+                continue
             joints = ordered(r["joint"].unique(), JOINT_ORDER)
-            lines += ["RMSE (rad) per stiffness and task, ignoring the first 25% of samples:", ""]
+            lines += [title, ""]
             rows = []
             for k in sorted(r["stiffness"].unique()):
                 for task in ordered(r["task"].unique(), TASK_ORDER):
@@ -220,7 +251,7 @@ class StiffnessSweep(ExperimentReport):
                     row.append(cell(c.iloc[0]) if len(c) else "-")
                 rows.append(row)
             lines += md_table(["K (N/m)", "n"] + [f"{m} epoch {s}" for m, s in cols], rows) + [""]
-        return lines, ("rmse", "train_mse", "val_mse")
+        return lines, ("rmse", "baseline_rmse", "train_mse", "val_mse")
 
     def figures(self, ctx: Context, out_dir: Path) -> list[Figure]:
         plt = pyplot()
@@ -267,7 +298,8 @@ class StiffnessSweep(ExperimentReport):
                     patch.set_alpha(0.7)
                 ax.set_xticks(range(len(ks)), [fk(k) for k in ks], rotation=45)
                 ax.set_xlabel("tendon stiffness K (N/m)")
-                ax.set_ylabel("RMSE (rad), mean of hip and knee")
+                ax.set_ylabel("RMSE (rad), mean of hip and knee" if body_name(ctx) == "leg"
+                              else "RMSE (rad), mean of the joints")
                 ax.set_title(f"{task}: tracking error per K")
                 ax.grid(alpha=0.3, axis="y")
             fig.tight_layout()

@@ -1,0 +1,110 @@
+"""The leg's conformance checks (TorchRL check_env_specs, gymnasium check_env, dm_env's
+EnvironmentTestMixin) on every other body, and a G2P run of one through ``train``."""
+
+import json
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from absl.testing import absltest
+from dm_env import test_utils
+from gymnasium.utils.env_checker import check_env
+from torchrl.envs.utils import check_env_specs
+
+import tendon_rl  # noqa: F401  (registers the gymnasium ids)
+from tendon_rl import targets
+from tendon_rl.envs import domain, make_env
+from tendon_rl.envs import tasks as T
+from tests.helpers import config
+
+MJCF = str(Path(__file__).parent / "data" / "two_tendons.xml")
+BODIES = {"myoelbow": "myoelbow", "motorfinger": "motorfinger", "myofinger": "myofinger",
+          "mjcf": {"name": "mjcf", "path": MJCF}}
+# (joints, actuators' control range) of each, from its file
+PARTS = {"myoelbow": (("r_elbow_flex",), (0.001, 1.0), 6), "motorfinger": (("IFadb", "IFmcp", "IFpip", "IFdip"), (-1.0, 0.0), 5),
+         "myofinger": (("IFadb", "IFmcp", "IFpip", "IFdip"), (0.0, 1.0), 5), "mjcf": (("hinge",), (-1.0, 0.0), 2)}
+
+
+@pytest.mark.parametrize("name", BODIES)
+def test_torchrl_specs_hold_for_every_body(name):
+    env = make_env("cyclical", stiffness=200.0, num_envs=2, seed=0, body=BODIES[name])
+    check_env_specs(env)
+    joints, (lo, hi), m = PARTS[name]
+    assert env.action_spec.shape == (2, m)
+    np.testing.assert_array_equal(env.action_spec.space.low, np.full((2, m), lo, np.float32))
+    np.testing.assert_array_equal(env.action_spec.space.high, np.full((2, m), hi, np.float32))
+    names = T.observation_names(env.layout, env.task)
+    assert names["joint_pos"] == names["target"] == joints and len(names["tendon_length"]) == m
+    assert env.control_dt == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="^task locomotion is the leg's"):
+        make_env("locomotion", body=BODIES[name])
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space (minimum|maximum) value is")
+@pytest.mark.parametrize("name", BODIES)
+def test_gymnasium_check_env_holds_for_every_body(name):
+    env = gymnasium.make("tendon_rl/TendonLegP2P-v0", body=BODIES[name], stiffness=200.0)
+    check_env(env.unwrapped, skip_render_check=True)
+    joints, (lo, hi), m = PARTS[name]
+    assert env.action_space == gymnasium.spaces.Box(lo, hi, (m,), np.float32)
+    assert env.observation_space["joint_pos"].shape == (len(joints),)
+    env.reset(seed=0)
+    assert env.step(np.full(m, hi + 0.5, np.float32))[4]["action_clipped"] is True
+    env.close()
+
+
+class _BodyConformance(test_utils.EnvironmentTestMixin):
+    body = None
+
+    def make_object_under_test(self):
+        # 0.2 s episodes: the mixin's longer sequence crosses episode ends
+        return domain.load("cyclical", stiffness=200.0, body=self.body, time_limit=0.2, random=0)
+
+    def make_action_sequence(self):
+        spec = self.environment.action_spec()
+        yield from np.random.default_rng(0).uniform(spec.minimum, spec.maximum, size=(45, *spec.shape))
+
+    def test_reward_tracks_the_bodys_target(self):
+        env = self.environment
+        layout = env.physics.layout
+        ref = targets.sinusoids(layout.joint_range, 20, 0.01)
+        step = env.reset()
+        np.testing.assert_allclose(step.observation["target"], ref[0])
+        action = env.action_spec().maximum
+        for i in range(3):
+            step = env.step(action)
+            self.assertAlmostEqual(step.reward, -np.sum((step.observation["joint_pos"] - ref[i]) ** 2), places=12)
+
+
+class MyoElbowConformanceTest(_BodyConformance, absltest.TestCase):
+    body = "myoelbow"
+
+
+class MotorFingerConformanceTest(_BodyConformance, absltest.TestCase):
+    body = "motorfinger"
+
+
+class MyoFingerConformanceTest(_BodyConformance, absltest.TestCase):
+    body = "myofinger"
+
+
+class MjcfConformanceTest(_BodyConformance, absltest.TestCase):
+    body = {"name": "mjcf", "path": MJCF}
+
+
+def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holding_still(tmp_path):
+    from tendon_rl import train
+
+    cfg = config("algo=g2p", "body=mjcf", f"body.path={MJCF}", "stiffness=100", "seed=0", f"out={tmp_path}",
+                 "algo.babbling_samples=1000", "algo.epochs=2", "algo.attempt_samples=400", "algo.p2p_levels=2")
+    record = train.run(cfg, tmp_path / "run")
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["rmse_cyclical"] == record["rmse_cyclical"]
+    # holding qpos0 = 0 on the 0.8 rad sinusoid, the last 300 of its 400 samples
+    t = np.arange(400) * 0.01
+    want = np.sqrt(np.mean((0.8 * np.sin(2 * np.pi * 0.7 * t[100:])) ** 2))
+    assert record["baseline_rmse_cyclical"] == {"hinge": pytest.approx(want, rel=1e-12),
+                                                "mean": pytest.approx(want, rel=1e-12)}
+    assert set(record["rmse_p2p"]) == set(record["baseline_rmse_p2p"]) == {"hinge", "mean"}
+    assert record["rmse_cyclical"]["mean"] == record["rmse_cyclical"]["hinge"] > 0
+    assert (tmp_path / "run" / "attempt_cyclical.png").exists()
