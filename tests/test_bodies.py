@@ -163,3 +163,21 @@ def test_an_mjcf_body_finds_its_parts_and_names_what_is_missing(tmp_path):
     # named parts: a subset of the actuators (and their tendons); the rest get no spring
     one = make_model(body=dict(body, actuators=["pull_back"]), stiffness=300.0)
     np.testing.assert_array_equal(one.tendon_stiffness, [0.0, 300.0])
+
+
+def test_the_sweep_report_of_another_body_tests_claim_1_and_says_why_claim_2_does_not_apply():
+    from test_report import sweep_table  # a sweep built so that both claims hold on the leg
+
+    from tendon_rl import report as rp
+    from tendon_rl.report.document import _claims, _context
+
+    df = sweep_table(n_runs=3, ks=[0.0, 4000.0, 20000.0], epochs=2)
+    verdicts = {}
+    for body in ("leg", "myoelbow"):
+        claims = _claims(_context(df, 50, 0.95, 0, {"body": {"name": body}}))
+        verdicts[body] = {c.id: (c.verdict, [k.reason for k in c.checks]) for c in claims}
+    assert verdicts["leg"]["1"][0] == verdicts["myoelbow"]["1"][0] == rp.HOLDS
+    assert verdicts["leg"]["2"] == (rp.HOLDS, ["", ""])
+    verdict, reasons = verdicts["myoelbow"]["2"]
+    assert verdict == rp.NOT_TESTABLE and len(reasons) == 2
+    assert all(r.startswith("not applicable to body=myoelbow: its mid-range (2k-10k N/m) is the leg's") for r in reasons)
