@@ -16,7 +16,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from tendon_rl.envs import bodies
 from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, TENDON_STIFFNESS, check_series_stiffness,
-                                  check_stiffness_poly, check_tendon_stiffness)
+                                  check_stiffness_poly, check_tendon_stiffness, tendon_stiffness_words)
 from tendon_rl.envs.tasks import TASKS
 from tendon_rl.errors import ConfigError
 from tendon_rl.fields import Rule, check, integer, number, one_of, option
@@ -42,22 +42,32 @@ def stiffness_text(k, sep: str = "-") -> str:
     return sep.join(f"{v:g}" for v in k) if isinstance(k, list) else f"{k:g}"
 
 
-def _stiffness_error(k) -> str | None:
-    """The model's message for a stiffness it refuses (None: allowed)."""
+def _stiffness_error(k, tendons=None) -> str | None:
+    """The model's message for a stiffness it refuses (None: allowed), one value per tendon
+    of ``tendons`` (a body's; None: any number of values, the count is the body's to check)."""
     k = stiffness_value(k)
+    words = TENDON_STIFFNESS if tendons is None else tendon_stiffness_words(tendons)
     if isinstance(k, bool) or isinstance(k, list) and any(isinstance(v, bool) for v in k):
-        return f"stiffness must be {TENDON_STIFFNESS}; got {k!r}"
+        return f"stiffness must be {words}; got {k!r}"
+    if tendons is None and isinstance(k, list) and len(k):
+        tendons = [""] * len(k)  # the values only; TrainConfig's check counts them against the body's tendons
     try:
-        check_tendon_stiffness(k, "stiffness")
+        check_tendon_stiffness(k, "stiffness", **({} if tendons is None else {"tendons": tuple(tendons)}))
     except ValueError as e:
         return str(e)
     except TypeError:  # (a dict, say: no length)
-        return f"stiffness must be {TENDON_STIFFNESS}; got {k!r}"
+        return f"stiffness must be {words}; got {k!r}"
     return None
 
 
 # train's stiffness: one K for every tendon, or one per tendon (the model's rule and words).
 STIFFNESS = Rule(lambda k: _stiffness_error(k) is None, TENDON_STIFFNESS, "[1,2]", message=_stiffness_error)
+
+
+def body_tendons(c) -> tuple[str, ...]:
+    """The tendons of a body config, in order (each carries a spring): the leg's T0, T1, T2."""
+    b = body_of(c)
+    return bodies.LEG.tendons if b.is_leg else bodies.parts(b, bodies.loaded(b)).tendons
 
 @dataclass
 class ModelConfig:
@@ -135,7 +145,10 @@ class WandbConfig:
 
 @dataclass
 class TrainConfig:
-    """One run of an algorithm on one task of the leg."""
+    """One run of an algorithm on one task of a body (the leg by default)."""
+
+    # A stiffness per tendon has one value per tendon of the body (the leg's three).
+    CHECKS = (lambda c: _stiffness_error(c.stiffness, body_tendons(c.body)),)
 
     task: str | None = option(None, f"what the algorithm runs on: a task ({', '.join(TASKS)}) or what the "
                               "algorithm names (g2p: air, walk); null: the algorithm's own")

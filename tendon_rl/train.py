@@ -23,6 +23,10 @@ from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, renamed_overrides, resolver_text
 from tendon_rl.config import NOT_IDENTITY, TrainConfig, stiffness_text, stiffness_value
 from tendon_rl.envs.bodies import BODIES
+from tendon_rl.envs.tasks import TASKS
+
+# What runs on the leg's walk and gantry variants (G2P's walk search, the locomotion task) only.
+LEG_ONLY = ("walk", "locomotion")
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -84,7 +88,14 @@ def validate(cfg: DictConfig) -> None:
     algorithm's options and task included (``task`` unset: the algorithm's own)."""
     algo = algos.registry.of(cfg)
     config.validate(cfg)
-    algo.check_task(algo.task if cfg.task is None else cfg.task)
+    task = algo.task if cfg.task is None else cfg.task
+    algo.check_task(task)
+    body = config.body_of(cfg.body)
+    if not body.is_leg and task in LEG_ONLY:
+        others = [t for t in (algo.tasks or TASKS) if t not in LEG_ONLY]
+        raise ConfigError(f"task={task} is the leg's; body={body.name} runs "
+                          + (f"task={', '.join(others[:-1])}{' or ' if len(others) > 1 else ''}{others[-1]}" if others
+                             else f"no task of algo={algo.name}"))
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:

@@ -12,6 +12,8 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from tendon_rl.config import body_of
+
 
 class NullLogger:
     """A run's metrics going nowhere (``wandb.mode=disabled``): every call does nothing."""
@@ -114,3 +116,10 @@ def single_threaded() -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(threads)
+
+
+def body_options(cfg: DictConfig) -> dict:
+    """The ``body`` keyword of a run's env and model: none for the leg, so that its runs
+    build exactly what they did before bodies; ``{"body": Body}`` for another."""
+    body = body_of(cfg.body)
+    return {} if body.is_leg else {"body": body}

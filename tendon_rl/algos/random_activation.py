@@ -18,7 +18,7 @@ from torchrl.envs import StepCounter, TransformedEnv
 from tqdm import tqdm
 
 from tendon_rl.algos.babbling import babbling_policy
-from tendon_rl.algos.common import Episodes, logger
+from tendon_rl.algos.common import Episodes, body_options, logger
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.envs import make_env
 from tendon_rl.envs.tasks import get_task
@@ -30,9 +30,12 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     n = cfg.algo.num_envs
     env = TransformedEnv(
         # One run's K in each of its simulations (a flat list of three would be one K per simulation).
-        make_env(cfg.task, stiffness=[stiffness_value(cfg.stiffness)], num_envs=n, seed=cfg.seed, **cfg.model),
+        make_env(cfg.task, stiffness=[stiffness_value(cfg.stiffness)], num_envs=n, seed=cfg.seed, **cfg.model,
+                 **body_options(cfg)),
         StepCounter())
-    policy = babbling_policy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump)
+    layout = env.base_env.layout
+    policy = babbling_policy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump,
+                             ranges=None if layout.is_leg else layout.ctrlrange)
     # The largest chunk that divides the run, so the collector gathers exactly n * steps.
     chunk = max(d for d in range(1, min(cfg.algo.chunk, steps) + 1) if steps % d == 0)
     collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,

@@ -31,7 +31,7 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm import tqdm
 
 from tendon_rl import seeding
-from tendon_rl.algos.common import logger, single_threaded
+from tendon_rl.algos.common import body_options, logger, single_threaded
 from tendon_rl.algos.configs import SACConfig  # noqa: F401  (its options; registered in tendon_rl.algos)
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.envs import make_env
@@ -47,6 +47,8 @@ def observation_keys(env) -> list[str]:
     """The observation entries the policy sees on ``env`` (see :data:`CHASSIS_KEYS`)."""
     present = set(env.observation_spec.keys())
     keys = CHASSIS_KEYS if "chassis_pos" in present else AIR_KEYS
+    if not env.layout.is_leg:  # another body's tracking tasks: the policy sees its target too
+        keys += ("target",)
     return [k for k in keys if k in present]
 
 
@@ -90,7 +92,7 @@ def _train(cfg: DictConfig, log) -> dict:
 
     # One run's K in each of its simulations (a flat list of three would be one K per simulation).
     base = make_env(cfg.task, stiffness=[stiffness_value(cfg.stiffness)], num_envs=cfg.algo.num_envs, seed=cfg.seed,
-                    **cfg.model)
+                    **cfg.model, **body_options(cfg))
     keys = observation_keys(base)
     env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
     return train(env, a, log, desc=f"sac on {cfg.task}")

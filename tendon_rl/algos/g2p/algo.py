@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from tendon_rl.algos.common import logger  # noqa: E402
+from tendon_rl.algos.common import body_options, logger  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.config import body_of, stiffness_text, stiffness_value  # noqa: E402
@@ -91,8 +91,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     if cfg.task == "walk" and not body.is_leg:
         raise ConfigError(f"task=walk is the leg's (its walk variant); body={body.name} runs task=air")
     with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{stiffness_text(k)}_s{cfg.seed}") as log:
-        # (the leg is named by no keyword: its numbers stay the published runs')
-        g2p = G2P(c, [cfg.seed], **cfg.model, **({} if body.is_leg else {"body": body}))
+        g2p = G2P(c, [cfg.seed], **cfg.model, **body_options(cfg))
         g2p.babble([k])
         curves = g2p.fit()
         for e, (tr, va) in enumerate(zip(curves["train_mse"][0], curves["val_mse"][0])):
