@@ -21,7 +21,13 @@ MjData per simulation and the velocity stage after each step, which current tend
 observations need) against plain raw stepping, ``current/raw@256: X``, the most the
 env can reach; and, last, ``ratio@256: X``.
 
-    python tools/bench_env.py [--repeats 5] [--samples 40000] [--gymnasium-only]
+With ``--bodies``, instead: for each body (leg, myoelbow, motorfinger, myofinger) at
+N = 64, the env's control steps per second (its 0.01 s control step: 1 physics step of
+the leg, 5 of myo-sim's 0.002 s models) against raw ``mujoco.batch`` stepping the same
+model the same number of physics steps per control step, in adjacent pairs; one line per
+body: ``<body>: env X control steps/s, raw Y, ratio env/raw Z``.
+
+    python tools/bench_env.py [--repeats 5] [--samples 40000] [--gymnasium-only | --bodies]
 """
 
 from __future__ import annotations
@@ -70,6 +76,23 @@ def raw_rate(n: int, steps: int, nthread: int, current: bool = False) -> float:
     return n * steps / (time.perf_counter() - t)
 
 
+def body_rates(body: str, n: int, steps: int, nthread: int) -> tuple[float, float]:
+    """(env, raw) control steps per second of ``body``'s babble task, N simulations."""
+    env = make_env(TASK, stiffness=K if body == "leg" else 500.0, num_envs=n, seed=0, body=body)
+    env.rollout(10, break_when_any_done=False)
+    t = time.perf_counter()
+    env.rollout(steps, break_when_any_done=False)
+    rate_env = n * steps / (time.perf_counter() - t)
+    sim = mjbatch.Batch(env.model, n, nthread=nthread)
+    ctrl, (lo, hi) = sim.bind("ctrl"), env.layout.ctrlrange.T
+    rng, skip = np.random.default_rng(0), env.task.n_sub_steps
+    t = time.perf_counter()
+    for _ in range(steps):
+        ctrl[:] = lo + (hi - lo) * rng.random((n, len(lo)))
+        sim.step(nstep=skip)
+    return rate_env, n * steps / (time.perf_counter() - t)
+
+
 def gym_vector_rate(mode: str, n: int, steps: int) -> float:
     envs = gymnasium.make_vec(GYM_ID, num_envs=n, vectorization_mode=mode, stiffness=K)
     envs.reset(seed=0)
@@ -89,9 +112,21 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--samples", type=int, default=40000, help="simulation steps per measurement and N")
     p.add_argument("--gymnasium-only", action="store_true", help="only the vector env against sync")
+    p.add_argument("--bodies", action="store_true", help="env and raw steps/s of every body at N = 64")
     args = p.parse_args()
     torch.set_num_threads(1)
     cpus = os.cpu_count() or 1
+    if args.bodies:
+        n = 64
+        steps = max(100, args.samples // n)
+        print(f"tendon_rl env vs raw mujoco.batch per body: babble, N={n}, 0.01 s control steps, {cpus} CPUs, "
+              f"median of {args.repeats} pairs")
+        for body in ("leg", "myoelbow", "motorfinger", "myofinger"):
+            pairs = np.array([body_rates(body, n, steps, min(n, cpus)) for _ in range(args.repeats)])
+            env, raw = np.median(pairs, axis=0)
+            print(f"{body}: env {env:.0f} control steps/s, raw {raw:.0f}, ratio env/raw "
+                  f"{np.median(pairs[:, 0] / pairs[:, 1]):.3f}")
+        return
     print(f"tendon_rl env vs raw mujoco.batch: task={TASK}, K={K:g}, 100 Hz, {cpus} CPUs, median of {args.repeats} pairs")
     ratio = {}
     for n in () if args.gymnasium_only else (1, 64, 256):
