@@ -50,6 +50,8 @@ def _stiffness_error(k, tendons=None) -> str | None:
     if isinstance(k, bool) or isinstance(k, list) and any(isinstance(v, bool) for v in k):
         return f"stiffness must be {words}; got {k!r}"
     if tendons is None and isinstance(k, list) and len(k):
+        if any(isinstance(v, (list, tuple, ListConfig)) for v in k):
+            return None  # (not one value per tendon: TrainConfig's check says so, counting the body's tendons)
         tendons = [""] * len(k)  # the values only; TrainConfig's check counts them against the body's tendons
     try:
         check_tendon_stiffness(k, "stiffness", **({} if tendons is None else {"tendons": tuple(tendons)}))

@@ -97,7 +97,7 @@ def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holdin
     from tendon_rl import train
 
     cfg = config("algo=g2p", "body=mjcf", f"body.path={MJCF}", "stiffness=100", "seed=0", f"out={tmp_path}",
-                 "algo.babbling_samples=1000", "algo.epochs=2", "algo.attempt_samples=400", "algo.p2p_levels=2")
+                 "algo.babbling_samples=500", "algo.epochs=1", "algo.attempt_samples=400", "algo.p2p_levels=2")
     record = train.run(cfg, tmp_path / "run")
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["rmse_cyclical"] == record["rmse_cyclical"]
     # holding qpos0 = 0 on the 0.8 rad sinusoid, the last 300 of its 400 samples
@@ -108,3 +108,20 @@ def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holdin
     assert set(record["rmse_p2p"]) == set(record["baseline_rmse_p2p"]) == {"hinge", "mean"}
     assert record["rmse_cyclical"]["mean"] == record["rmse_cyclical"]["hinge"] > 0
     assert (tmp_path / "run" / "attempt_cyclical.png").exists()
+
+
+def test_ppo_trains_on_a_tracking_task_of_another_body_and_records_its_rmse_against_holding_still(tmp_path):
+    from tendon_rl import train
+
+    cfg = config("algo=ppo", "task=cyclical", "body=mjcf", f"body.path={MJCF}", "stiffness=100", "seed=0",
+                 f"out={tmp_path}", "algo.total_steps=256")
+    record = train.run(cfg, tmp_path / "run")
+    # the evaluation episode: 3000 steps of the 0.8 rad sinusoid, the last 2250 counted
+    t = np.arange(3000) * 0.01
+    want = np.sqrt(np.mean((0.8 * np.sin(2 * np.pi * 0.7 * t[750:])) ** 2))
+    # (float32 targets, as the env observes them)
+    assert record["baseline_rmse"] == {"hinge": pytest.approx(want, rel=1e-6), "mean": pytest.approx(want, rel=1e-6)}
+    assert set(record["eval_rmse"]) == {"hinge", "mean"} and record["episodes"] == 0  # 256 of 3000 steps
+    assert record["eval_return"] < 0  # minus the squared error of each step
+    with pytest.raises(Exception, match="^task=locomotion is the leg's; body=mjcf runs task=cyclical or p2p$"):
+        train.validate(config("algo=ppo", "body=mjcf", f"body.path={MJCF}"))

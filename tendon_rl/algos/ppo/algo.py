@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tendon_rl.algos.common import logger
+from tendon_rl.algos.common import body_options, logger
 from tendon_rl.algos.ppo.trainer import PPO
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.files import write_figure
@@ -63,6 +63,8 @@ def run(cfg, run_dir: Path) -> dict:
 
     began = time.perf_counter()
     k, name = stiffness_value(cfg.stiffness), stiffness_text(cfg.stiffness)  # a number, or one per tendon
+    if cfg.task != "locomotion":
+        return _tracking(cfg, run_dir, k, name, began)
     with logger(cfg, run_dir, name=f"ppo_k{name}_s{cfg.seed}") as log:
         ppo = PPO(cfg.algo, [k], [cfg.seed], **cfg.model)
 
@@ -91,9 +93,46 @@ def run(cfg, run_dir: Path) -> dict:
     return metrics
 
 
+def _tracking(cfg, run_dir: Path, k, name: str, began: float) -> dict:
+    """``algo=ppo task=cyclical|p2p``: PPO on a tracking task of the run's body (reward:
+    minus the squared joint-angle error of each step), then one deterministic episode,
+    whose RMSE per joint (ignoring its first 25 %, as G2P's) and that of holding the
+    initial posture on the same target are recorded."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from tendon_rl import targets
+
+    with logger(cfg, run_dir, name=f"ppo_{cfg.task}_k{name}_s{cfg.seed}") as log:
+        ppo = PPO(cfg.algo, [k], [cfg.seed], task=cfg.task, **cfg.model, **body_options(cfg))
+        returns = ppo.train(log=lambda update, logs: log.log(logs, step=update), checkpoint=run_dir / "checkpoint.pt",
+                            checkpoint_every_s=cfg.checkpoint_s)[0]
+        base = ppo.env.base_env
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            td = ppo.env.rollout(base.task.time_limit, ppo.actor, break_when_any_done=False)
+        q = td["next", "joint_pos"][0].numpy().astype(np.float64)
+        goal = td["target"][0].numpy().astype(np.float64)  # the posture wanted after each step
+        q0 = np.broadcast_to(base.model.qpos0[base.layout.leg], goal.shape)
+        joints = base.layout.joints
+        metrics = {"episodes": len(returns), "episode_return": [float(r) for r in returns],
+                   "final_return": float(returns[-1]) if returns else None,
+                   "eval_return": float(td["next", "reward"][0].sum()),
+                   "diverged_episodes": int(sum(ppo.episodes.diverged[0]))}
+        for key, err in (("eval_rmse", targets.rmse(goal, q)), ("baseline_rmse", targets.rmse(goal, q0))):
+            metrics[key] = {j: float(e) for j, e in zip(joints, err)} | {"mean": float(err.mean())}
+        log.summary({"eval/rmse": metrics["eval_rmse"]["mean"]})
+    metrics["seconds"] = ppo.seconds_before + time.perf_counter() - began
+    return metrics
+
+
 def summary(record: dict) -> str:
     """``train``'s line for a PPO run: what it trained, the last episode's and the
     evaluation's displacement and the time, each with its unit."""
+    if "eval_rmse" in record:  # a tracking task
+        return (f"ppo on {record['task']}, K = {stiffness_text(record['stiffness'], '/')} N/m, seed {record['seed']}: "
+                f"{record['episodes']} "
+                f"episodes in {record['timing']['seconds']:.1f} s; evaluation RMSE {record['eval_rmse']['mean']:.4g} "
+                f"rad (holding still: {record['baseline_rmse']['mean']:.4g} rad); "
+                f"{record['diverged_episodes']} diverged episodes")
     def metres(x):
         return "none" if x is None else f"{x:.3f} m"
 

@@ -39,6 +39,8 @@ from tendon_rl.algos.ppo.rollout import Rollouts
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
 OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
+# A tracking task's (cyclical, p2p, on any body): the joints and the posture wanted next.
+TRACKING_OBSERVATION = ("joint_pos", "joint_vel", "target")
 
 
 def per_run_clip_(params, max_norm: float) -> torch.Tensor:
@@ -52,9 +54,11 @@ def per_run_clip_(params, max_norm: float) -> torch.Tensor:
 
 
 class PPO:
-    """PPO for runs at ``stiffness`` (one per run) with ``seeds`` (one per run)."""
+    """PPO for runs at ``stiffness`` (one per run) with ``seeds`` (one per run), on the
+    ``locomotion`` task (the published agent) or a tracking task of any body
+    (``model_options``' ``body``), with its per-step reward."""
 
-    def __init__(self, cfg: PPOConfig, stiffness, seeds, **model_options):
+    def __init__(self, cfg: PPOConfig, stiffness, seeds, task: str = "locomotion", **model_options):
         from tendon_rl.envs import make_env
 
         self.cfg, self.seeds = cfg, list(seeds)
@@ -64,10 +68,11 @@ class PPO:
         self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
         # The Gaussian policy's actions are clipped to the muscles' range on their way
         # to the simulation, as in the published agent (its log-probabilities are not).
-        env = make_env("locomotion", stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
+        env = make_env(task, stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
                        **model_options)
-        self.control_dt = env.control_dt
-        self.env = TransformedEnv(env, CatTensors(list(OBSERVATION), "observation", del_keys=False, sort=False))
+        self.control_dt, self.task = env.control_dt, task
+        keys = OBSERVATION if task == "locomotion" else TRACKING_OBSERVATION
+        self.env = TransformedEnv(env, CatTensors(list(keys), "observation", del_keys=False, sort=False))
         n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
         sizes = [n_obs, *cfg.hidden]
         init = self.generators["init"]
