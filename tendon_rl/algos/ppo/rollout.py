@@ -64,7 +64,7 @@ class Rollouts:
                 a = (mean + std * self.noise(mean.shape)).numpy()
                 loc[:, t], action[:, t] = mean.numpy(), a
                 if not np.isfinite(a).all():
-                    T.check_action(a, clip=True)  # raises, naming the problem
+                    T.check_action(a, clip=True, layout=env.layout)  # raises, naming the problem
                 o, r, d = env.advance(a)
                 obs = self._observation(o)
                 next_observation[:, t] = obs

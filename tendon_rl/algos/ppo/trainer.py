@@ -84,7 +84,7 @@ class PPO:
         self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
                                         distribution_kwargs={"noise": self.noise},
                                         return_log_prob=True, spec=env.action_spec)
-        self.rollouts = Rollouts(env, mlp, scale, self.noise, OBSERVATION)  # the actor, sampling
+        self.rollouts = Rollouts(env, mlp, scale, self.noise, keys)  # the actor, sampling
         self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
                                     in_keys=["observation"])
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
