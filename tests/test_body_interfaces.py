@@ -110,18 +110,20 @@ def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holdin
     assert (tmp_path / "run" / "attempt_cyclical.png").exists()
 
 
-def test_ppo_trains_on_a_tracking_task_of_another_body_and_records_its_rmse_against_holding_still(tmp_path):
+def test_ppo_on_a_tracking_task_of_another_body_sees_its_joints_and_target_and_gets_the_tracking_reward():
     from tendon_rl import train
+    from tendon_rl.algos.configs import PPOConfig
+    from tendon_rl.algos.ppo.trainer import PPO
 
-    cfg = config("algo=ppo", "task=cyclical", "body=mjcf", f"body.path={MJCF}", "stiffness=100", "seed=0",
-                 f"out={tmp_path}", "algo.total_steps=256")
-    record = train.run(cfg, tmp_path / "run")
-    # the evaluation episode: 3000 steps of the 0.8 rad sinusoid, the last 2250 counted
-    t = np.arange(3000) * 0.01
-    want = np.sqrt(np.mean((0.8 * np.sin(2 * np.pi * 0.7 * t[750:])) ** 2))
-    # (float32 targets, as the env observes them)
-    assert record["baseline_rmse"] == {"hinge": pytest.approx(want, rel=1e-6), "mean": pytest.approx(want, rel=1e-6)}
-    assert set(record["eval_rmse"]) == {"hinge", "mean"} and record["episodes"] == 0  # 256 of 3000 steps
-    assert record["eval_return"] < 0  # minus the squared error of each step
+    ppo = PPO(PPOConfig(total_steps=64, rollout=64), [100.0], [0], task="cyclical",
+              body={"name": "mjcf", "path": MJCF})
+    ppo.rollouts.start()
+    batch = ppo.rollouts.collect(64)
+    obs, nxt = batch["observation"][0].double(), batch["next", "observation"][0].double()
+    assert obs.shape == (64, 3)  # joint_pos, joint_vel, target of the one hinge
+    # the reward of step t: minus the squared error of the posture it reached to the target it saw
+    np.testing.assert_allclose(batch["next", "reward"][0, :, 0].numpy(), -((nxt[:, 0] - obs[:, 2]) ** 2).numpy(),
+                               rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(obs[:, 2].numpy(), targets.sinusoids([[-1.0, 1.0]], 64, 0.01)[:, 0], rtol=1e-6)
     with pytest.raises(Exception, match="^task=locomotion is the leg's; body=mjcf runs task=cyclical or p2p$"):
         train.validate(config("algo=ppo", "body=mjcf", f"body.path={MJCF}"))

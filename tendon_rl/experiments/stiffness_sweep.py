@@ -11,7 +11,7 @@ the leg (``body=``) the targets are its own, the rows name its joints, and each 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,7 +32,7 @@ class Sweep:
     g2p: G2P
     curves: dict[str, np.ndarray]
     attempts: dict  # task -> recorded attempt
-    goals: dict  # task -> its targets [runs, T, joints]
+    goals: dict = field(default_factory=dict)  # task -> its targets [runs, T, joints] (for baselines)
 
 
 def sweep(cfg, runs, **model_options) -> Sweep:
