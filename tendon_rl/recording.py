@@ -1,19 +1,21 @@
-"""A simulated trajectory of the leg as a rerun recording (``.rrd``), written headless.
+"""A simulated trajectory of a body (the leg by default) as a rerun recording (``.rrd``), written headless.
 
-:func:`record_trajectory` writes joint angles, targets, muscle activations, tendon
-lengths and forces as time series, and the leg itself in 3-D (bodies, tendon paths,
-foot contacts) replayed from ``qpos``, all on one ``sim_time`` timeline (seconds;
+:func:`record_trajectory` writes joint angles, targets, muscle activations, controls,
+tendon lengths and forces as time series, and the body itself in 3-D (bodies, tendon
+paths, foot contacts) replayed from ``qpos``, all on one ``sim_time`` timeline (seconds;
 sample ``i`` at ``i * dt``). Nothing here opens a viewer or a network port: the
 recording goes to a file through its own ``rr.RecordingStream``, never the global one.
 
-Entity paths (stable: other code and the tests rely on them)::
+Entity paths (stable: other code and the tests rely on them), named by the body's parts
+(:func:`tendon_rl.envs.bodies.parts`; the leg's joints hip, knee, its muscles and tendons
+T0..T2)::
 
-    joints/hip/achieved   joints/hip/target     rad
-    joints/knee/achieved  joints/knee/target    rad
-    muscles/activation/T0..T2
-    tendons/length/T0..T2                       m
-    tendons/force/T0..T2                        N
-    scalars/<name>                              extra_scalars
+    joints/<joint>/achieved   joints/<joint>/target   rad (m for a slide)
+    muscles/activation/<actuator>                     (a motor's: its control)
+    actuators/control/<actuator>                      the control applied (control=)
+    tendons/length/<tendon>                           m
+    tendons/force/<tendon>                            N
+    scalars/<name>                                    extra_scalars
     world/<body>                                Transform3D per sample (world frame)
     world/<body>/<geom>                         static shape in its body's frame
     world/<geom>                                static shapes of the world body (floor)
@@ -26,21 +28,23 @@ reader (``rerun.chunk.RrdReader``; rerun 0.41 has no ``rerun.dataframe`` any mor
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from tendon_rl.envs.model import JOINTS, TENDONS
+from tendon_rl.envs import bodies
 from tendon_rl.files import atomic_path
 
 TIMELINE = "sim_time"
 
-# Series colours: hip/knee, and one per tendon T0, T1, T2.
-_JOINT_COLORS = {"hip": (31, 119, 180), "knee": (255, 127, 14)}
-_TENDON_COLORS = ((214, 39, 40), (44, 160, 44), (148, 103, 189))
+# Series colours: the leg's hip and knee first, then one per joint (tab10's order); one per
+# tendon (or actuator) i, the leg's T0, T1, T2 first.
+_JOINT_COLORS = ((31, 119, 180), (255, 127, 14), (23, 190, 207), (188, 189, 34), (127, 127, 127))
+_TENDON_COLORS = ((214, 39, 40), (44, 160, 44), (148, 103, 189), (140, 86, 75), (227, 119, 194),
+                  (31, 119, 180), (255, 127, 14))
 _TARGET_DIM = 0.55  # targets drawn in a paler shade of the joint's colour
 
 # Extent of the (infinite) floor plane as drawn, half-sizes in m, and its thickness.
@@ -68,6 +72,10 @@ def _as_series(name: str, value, n: int, width: int | None) -> np.ndarray:
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
     """MuJoCo quaternions (w, x, y, z) as rerun's (x, y, z, w)."""
     return np.ascontiguousarray(np.asarray(wxyz)[..., [1, 2, 3, 0]])
+
+
+def _color(palette, i: int) -> tuple[int, int, int]:
+    return palette[i % len(palette)]
 
 
 def _rgba8(rgba) -> np.ndarray:
@@ -185,7 +193,8 @@ def _log_series(stream, entity: str, times, values: np.ndarray, names) -> None:
     stream.send_columns(entity, indexes=[times], columns=cols)
 
 
-def _log_scene(stream, model: mujoco.MjModel, rep: _Replay, times, contacts: bool) -> None:
+def _log_scene(stream, model: mujoco.MjModel, rep: _Replay, times, contacts: bool, colors: int) -> None:
+    """The 3-D scene; tendon t drawn in the colour of actuated tendon ``t % colors``."""
     rr = _rr()
     n = len(rep.xpos)
     stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -210,8 +219,8 @@ def _log_scene(stream, model: mujoco.MjModel, rep: _Replay, times, contacts: boo
         )
     if model.ntendon:
         tnames = [_name(model, mujoco.mjtObj.mjOBJ_TENDON, t, "tendon") for t in range(model.ntendon)]
-        colors = [_TENDON_COLORS[t % len(_TENDON_COLORS)] for t in range(model.ntendon)]
-        stream.log("world/tendons", rr.LineStrips3D.from_fields(colors=colors, labels=tnames, radii=[0.006]),
+        strip_colors = [_color(_TENDON_COLORS, t % colors) for t in range(model.ntendon)]
+        stream.log("world/tendons", rr.LineStrips3D.from_fields(colors=strip_colors, labels=tnames, radii=[0.006]),
                    static=True)
         offsets = np.concatenate([[0], np.cumsum(rep.strip_lengths)])
         strips = [rep.strip_points[offsets[j]:offsets[j + 1]] for j in range(len(rep.strip_lengths))]
@@ -235,13 +244,16 @@ def record_trajectory(
     qpos: np.ndarray,
     *,
     dt: float,
+    body="leg",
     activation: np.ndarray | None = None,
+    control: np.ndarray | None = None,
     tendon_length=None,
     tendon_force=None,
     target: np.ndarray | None = None,
     contacts: bool = False,
     name: str = "tendon_rl",
     extra_scalars: Mapping[str, np.ndarray] | None = None,
+    extra_names: Mapping[str, Sequence[str]] | None = None,
 ) -> Path:
     """Write a trajectory of ``model`` to the rerun file ``path``; returns its Path.
 
@@ -253,16 +265,21 @@ def record_trajectory(
       qpos: ``[T, nq]`` full qpos, one row per control sample (sample ``i`` = the
         state after control step ``i``, logged at ``sim_time = i * dt``).
       dt: the control period, s.
-      activation: ``[T, 3]`` muscle activations of T0, T1, T2 (``data.act``).
-      tendon_length: ``[T, 3]`` tendon lengths, m. When None, the lengths are taken
-        from the qpos replay (a tendon's length is a function of qpos alone).
-      tendon_force: ``[T, 3]`` tendon forces, N (whatever convention the caller uses,
+      body: the body ``model`` is (:func:`tendon_rl.envs.bodies.get`): its n tracked
+        joints, m actuators and the m tendons they pull name the series below.
+      activation: ``[T, m]`` muscle activations (``data.act``; a motor's: its control).
+      control: ``[T, m]`` the controls applied; not logged when None.
+      tendon_length: ``[T, m]`` tendon lengths, m. When None, the lengths are taken
+        from the qpos replay (a tendon's length is a function of qpos alone) if the
+        model has no other tendons.
+      tendon_force: ``[T, m]`` tendon forces, N (whatever convention the caller uses,
         e.g. the observation's total tension); not logged when None.
-      target: ``[T, 2]`` hip, knee target angles, rad; not logged when None.
+      target: ``[T, n]`` target angles of the joints, rad; not logged when None.
       contacts: also log the contact points (distance <= 0) per sample.
       name: the recording's application id.
       extra_scalars: more named series, ``[T]`` or ``[T, k]``, logged under
         ``scalars/<name>`` (e.g. ``{"chassis_x": qpos[:, 0]}``).
+      extra_names: the k series names of a ``[T, k]`` extra (default ``<name>[i]``).
     """
     rr = _rr()
     path = Path(path)
@@ -276,31 +293,40 @@ def record_trajectory(
     if not np.isfinite(dt) or dt <= 0:
         raise ValueError(f"dt must be a finite number > 0 (s); got {dt!r}")
 
+    parts = bodies.parts(body, model)
     joints = {}
-    for j in JOINTS:
+    for j in parts.joints:
         jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)
         if jid < 0:
             raise ValueError(f"model has no joint named {j!r}")
         joints[j] = int(model.jnt_qposadr[jid])
-    nt = len(TENDONS)
+    nt = len(parts.tendons)
     series = {}
     if activation is not None:
         series["activation"] = _as_series("activation", activation, n, nt)
+    if control is not None:
+        series["control"] = _as_series("control", control, n, nt)
     if tendon_length is not None:
         series["length"] = _as_series("tendon_length", tendon_length, n, nt)
     if tendon_force is not None:
         series["force"] = _as_series("tendon_force", tendon_force, n, nt)
     if target is not None:
-        target = _as_series("target", target, n, len(JOINTS))
+        target = _as_series("target", target, n, len(joints))
     extras = {}
     for key, value in (extra_scalars or {}).items():
         if not isinstance(key, str) or not key.strip("/"):
             raise ValueError(f"extra_scalars names must be non-empty strings; got {key!r}")
-        extras[key.strip("/")] = _as_series(f"extra_scalars[{key!r}]", value, n, None)
+        value = _as_series(f"extra_scalars[{key!r}]", value, n, None)
+        names = (extra_names or {}).get(key)
+        if names is None:
+            names = [key] if value.ndim == 1 else [f"{key}[{c}]" for c in range(value.shape[1])]
+        elif len(names) != (1 if value.ndim == 1 else value.shape[1]):
+            raise ValueError(f"extra_names[{key!r}] must name each of its series; got {list(names)!r}")
+        extras[key.strip("/")] = value, list(names)
 
     rep = _replay(model, qpos, contacts)
     if "length" not in series and model.ntendon == nt:
-        series["length"] = rep.ten_length
+        series["length"] = rep.ten_length[:, [model.tendon(t).id for t in parts.tendons]]
 
     path.parent.mkdir(parents=True, exist_ok=True)
     # Written whole or not at all, as every result (tendon_rl.files).
@@ -316,25 +342,27 @@ def record_trajectory(
             ns = np.round(np.arange(n) * dt * 1e9).astype(np.int64)
             times = rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
 
-            for j, adr in joints.items():
-                color = _JOINT_COLORS.get(j, (128, 128, 128))
+            for i, (j, adr) in enumerate(joints.items()):
+                color = _color(_JOINT_COLORS, i)
                 _log_series(stream, f"joints/{j}/achieved", times, qpos[:, adr],
                             {"names": [f"{j} achieved"], "colors": [color]})
                 if target is not None:
                     pale = tuple(int(255 - _TARGET_DIM * (255 - c)) for c in color)
-                    _log_series(stream, f"joints/{j}/target", times, target[:, JOINTS.index(j)],
+                    _log_series(stream, f"joints/{j}/target", times, target[:, i],
                                 {"names": [f"{j} target"], "colors": [pale]})
-            groups = {"activation": "muscles/activation", "length": "tendons/length", "force": "tendons/force"}
-            for key, prefix in groups.items():
+            # (The leg's muscles are named as their tendons, T0..T2.)
+            groups = {"activation": ("muscles/activation", parts.actuators),
+                      "control": ("actuators/control", parts.actuators),
+                      "length": ("tendons/length", parts.tendons), "force": ("tendons/force", parts.tendons)}
+            for key, (prefix, names) in groups.items():
                 if key in series:
-                    for t, tname in enumerate(TENDONS):
+                    for t, tname in enumerate(names):
                         _log_series(stream, f"{prefix}/{tname}", times, series[key][:, t],
-                                    {"names": [tname], "colors": [_TENDON_COLORS[t]]})
-            for key, value in extras.items():
-                names = [key] if value.ndim == 1 else [f"{key}[{c}]" for c in range(value.shape[1])]
+                                    {"names": [tname], "colors": [_color(_TENDON_COLORS, t)]})
+            for key, (value, names) in extras.items():
                 _log_series(stream, f"scalars/{key}", times, value, {"names": names})
 
-            _log_scene(stream, model, rep, times, contacts)
+            _log_scene(stream, model, rep, times, contacts, nt)
             # Flush the batcher; closing the file sink writes the footer, before the move.
             stream.flush()
         finally:

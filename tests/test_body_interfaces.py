@@ -108,6 +108,52 @@ def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holdin
     assert set(record["rmse_p2p"]) == set(record["baseline_rmse_p2p"]) == {"hinge", "mean"}
     assert record["rmse_cyclical"]["mean"] == record["rmse_cyclical"]["hinge"] > 0
     assert (tmp_path / "run" / "attempt_cyclical.png").exists()
+    _the_attempts_recordings_are_named_by_the_body_and_hold_the_run(tmp_path / "run", record, t, want)
+
+
+def _the_attempts_recordings_are_named_by_the_body_and_hold_the_run(run_dir, record, t, baseline):
+    """Each attempt's .rrd, read back with rerun's reader: the joint against its target, the
+    motors' controls, the tendons' lengths and forces, all named from the model; the
+    recorded joint and target give the run's RMSE, and the springs' force is K (L - L0)."""
+    import mujoco
+
+    from tendon_rl.envs.model import make_model
+    from tendon_rl.recording import read_scalars, summarize
+
+    model = make_model(body={"name": "mjcf", "path": MJCF}, stiffness=100)
+    rest = mujoco.MjData(model)  # at qpos0, where the springs rest
+    mujoco.mj_forward(model, rest)
+    for task in ("cyclical", "p2p"):
+        path = run_dir / f"attempt_{task}.rrd"
+        ents = set(summarize(path)["entities"])
+        per = {"joints/hinge/achieved", "joints/hinge/target", "actuators/control/pull_front",
+               "actuators/control/pull_back", "muscles/activation/pull_front", "muscles/activation/pull_back",
+               "tendons/length/front", "tendons/length/back", "tendons/force/front", "tendons/force/back",
+               "scalars/muscle_force", "scalars/spring_force", "scalars/elastic_energy", "world/link", "world/tendons"}
+        assert {"/" + e for e in per} <= ents, sorted(ents)
+        assert not any(e.startswith(("/joints/hip", "/tendons/force/T0")) for e in ents)
+        times, q = read_scalars(path, "joints/hinge/achieved")
+        _, goal = read_scalars(path, "joints/hinge/target")
+        np.testing.assert_allclose(times, t, atol=1e-9)
+        rmse = np.sqrt(np.mean((q[100:] - goal[100:]) ** 2))
+        assert rmse == pytest.approx(record[f"rmse_{task}"]["hinge"], rel=1e-5)
+        if task == "cyclical":
+            np.testing.assert_allclose(goal, 0.8 * np.sin(2 * np.pi * 0.7 * t), atol=1e-6)
+        for k, (actuator, tendon) in enumerate((("pull_front", "front"), ("pull_back", "back"))):
+            control = read_scalars(path, f"actuators/control/{actuator}")[1]
+            assert control.min() >= -1 and control.max() <= 0 and np.ptp(control) > 0
+            # motors have no activation state: theirs is the control applied
+            np.testing.assert_array_equal(read_scalars(path, f"muscles/activation/{actuator}")[1], control)
+            length = read_scalars(path, f"tendons/length/{tendon}")[1]
+            spring = read_scalars(path, "scalars/spring_force")[1][:, k]
+            rest_length = rest.ten_length[model.tendon(tendon).id]
+            np.testing.assert_allclose(spring, 100 * (length - rest_length), atol=1e-5)
+        from rerun.chunk import RrdReader
+
+        names = [c.to_record_batch().column("SeriesLines:names").to_pylist()
+                 for c in RrdReader(str(path)).stream().filter(content="/scalars/spring_force")
+                 if "SeriesLines:names" in c.to_record_batch().schema.names]
+        assert names == [[["spring_force front", "spring_force back"]]]
 
 
 def test_ppo_on_a_tracking_task_of_another_body_sees_its_joints_and_target_and_gets_the_tracking_reward():

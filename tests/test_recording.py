@@ -117,6 +117,11 @@ def test_scene_entities_and_no_leftovers(air_run):
               "/world/tendons"):
         assert e in ents, e
     assert "/world/contacts" not in ents  # contacts=False
+    # The leg's series are those it always had: no controls, no other body's names.
+    series = {e for e in ents if not e.startswith(("/world", "/__"))}
+    assert series == {"/joints/hip/achieved", "/joints/hip/target", "/joints/knee/achieved", "/joints/knee/target",
+                      *(f"/{g}/{t}" for g in ("muscles/activation", "tendons/length", "tendons/force")
+                        for t in ("T0", "T1", "T2")), "/scalars/reward", "/scalars/pair"}
     assert sorted(p.name for p in path.parent.iterdir()) == ["rollout.rrd"]  # no .tmp left behind
     info = summarize(path)
     assert info["application_id"] == "test_air"
@@ -253,3 +258,54 @@ def test_view_without_a_display_points_to_print(air_run):
     (line,) = r.stderr.strip().splitlines()  # one line, no traceback, no viewer backtrace
     assert line.startswith("tendon_rl.view: error: no display to open the rerun viewer on")
     assert line.endswith(f"python -m tendon_rl.view {run_dir} --print")
+
+
+def test_another_body_is_recorded_under_its_own_names(tmp_path):
+    """myo-sim's elbow: its joint, six muscles and their tendons name the series, and each
+    series reads back as simulated (tendon lengths from the qpos replay)."""
+    from tendon_rl.envs import bodies
+
+    model = make_model(body="myoelbow", stiffness=500)
+    parts = bodies.parts("myoelbow", model)
+    rng = np.random.default_rng(0)
+    data = mujoco.MjData(model)
+    rows = {k: [] for k in ("qpos", "act", "ctrl", "length")}
+    for i in range(60):
+        if i % 20 == 0:
+            data.ctrl[:] = rng.uniform(0.0, 1.0, model.nu)
+        for _ in range(5):
+            mujoco.mj_step(model, data)
+        rows["qpos"].append(data.qpos.copy())
+        rows["act"].append(data.act.copy())
+        rows["ctrl"].append(data.ctrl.copy())
+    sim = {k: np.array(v) for k, v in rows.items() if v}
+    for q in sim["qpos"]:  # a tendon's length at each recorded pose
+        data.qpos[:] = q
+        mujoco.mj_fwdPosition(model, data)
+        rows["length"].append(data.ten_length.copy())
+    length = np.array(rows["length"])
+    target = np.linspace(0.5, 1.5, 60)[:, None]
+    d = tmp_path
+    path = record_trajectory(Path(d) / "elbow.rrd", model, sim["qpos"], dt=DT, body="myoelbow",
+                             activation=sim["act"], control=sim["ctrl"], target=target)
+    ents = set(summarize(path)["entities"])
+    assert {"/joints/r_elbow_flex/achieved", "/joints/r_elbow_flex/target", "/world/tendons"} <= ents
+    assert not any(e.startswith("/joints/hip") for e in ents)
+    np.testing.assert_allclose(read_scalars(path, "joints/r_elbow_flex/achieved")[1], sim["qpos"][:, 0],
+                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(read_scalars(path, "joints/r_elbow_flex/target")[1], target[:, 0], rtol=1e-6)
+    assert parts.actuators == ("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA")
+    for k, (actuator, tendon) in enumerate(zip(parts.actuators, parts.tendons)):
+        np.testing.assert_allclose(read_scalars(path, f"muscles/activation/{actuator}")[1], sim["act"][:, k],
+                                   rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(read_scalars(path, f"actuators/control/{actuator}")[1], sim["ctrl"][:, k],
+                                   rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(read_scalars(path, f"tendons/length/{tendon}")[1],
+                                   length[:, model.tendon(tendon).id], rtol=1e-6, atol=1e-7)
+    assert np.ptp(sim["qpos"][:, 0]) > 0.05  # the elbow really moved
+    with pytest.raises(ValueError, match=r"activation must have shape \[60, 6\]"):
+        record_trajectory(Path(d) / "x.rrd", model, sim["qpos"], dt=DT, body="myoelbow", activation=sim["act"][:, :3])
+    with pytest.raises(ValueError, match=r"target must have shape \[60, 1\]"):
+        record_trajectory(Path(d) / "x.rrd", model, sim["qpos"], dt=DT, body="myoelbow",
+                          target=np.zeros((60, 2)))
+    assert sorted(p.name for p in Path(d).iterdir()) == ["elbow.rrd"]

@@ -60,6 +60,26 @@ def _figures(run_dir: Path, curves: dict, attempts: dict, dt: float, joints) -> 
         _save(fig, run_dir / f"attempt_{task}.png")
 
 
+def record_attempt(path: Path, model, rec, g2p: G2P, body, name: str) -> None:
+    """An attempt (run 0 of ``rec``) as a rerun recording: joints against their target,
+    activations, tendon lengths and forces, and the muscles' and springs' part of them;
+    another body's controls too, and those forces named by its tendons."""
+    from tendon_rl.recording import record_trajectory
+
+    joints = rec["joint_pos"][0].numpy()
+    # The joints not tracked (the leg's chassis, series tendons' sliders: drawn unstretched, the
+    # attempt records their energy; an MJCF body's others) stay at the reference posture.
+    qpos = np.tile(model.qpos0, (len(joints), 1))
+    qpos[:, g2p.layout.leg] = joints
+    extras = {key: rec[key][0].numpy() for key in ("muscle_force", "spring_force", "elastic_energy")}
+    more = {} if body.is_leg else {
+        "control": rec["command"][0].numpy(),
+        "extra_names": {key: [f"{key} {t}" for t in g2p.layout.tendon_names] for key in extras}}
+    record_trajectory(path, model, qpos, dt=g2p.dt, body=body, activation=rec["activation"][0].numpy(),
+                      tendon_length=rec["tendon_length"][0].numpy(), tendon_force=rec["tendon_force"][0].numpy(),
+                      target=rec["target"][0].numpy(), name=name, extra_scalars=extras, **more)
+
+
 def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
     """The locomotion search of one run; its best attempt is recorded to rerun."""
     from tendon_rl.recording import record_trajectory
@@ -83,8 +103,6 @@ def walk(cfg: DictConfig, run_dir: Path, g2p: G2P, curves: dict) -> dict:
 
 
 def run(cfg: DictConfig, run_dir: Path) -> dict:
-    from tendon_rl.recording import record_trajectory
-
     c = cfg.algo
     k = stiffness_value(cfg.stiffness)  # a number, or one per tendon: the run's one entry of a batch's list
     body = body_of(cfg.body)
@@ -109,21 +127,10 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         for task, rec in attempts.items():
             for key, err in ((f"rmse_{task}", g2p.rmse(rec)[0]), (f"baseline_rmse_{task}", g2p.baseline_rmse(goals[task])[0])):
                 metrics[key] = {j: float(e) for j, e in zip(names, err)} | {"mean": float(err.mean())}
-        if not body.is_leg:  # (the recordings draw the leg; another body's attempts are in the figures)
-            _figures(run_dir, curves, attempts, g2p.dt, names)
-            log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
-            return metrics
-        model = make_model("air", k, **cfg.model)
+        model = make_model("air", k, **cfg.model, **body_options(cfg))
         for task, rec in attempts.items():
-            joints = rec["joint_pos"][0].numpy()
-            # (series tendons' sliders drawn unstretched: the attempt records their energy)
-            qpos = np.concatenate([joints, np.zeros((len(joints), model.nq - joints.shape[1]))], axis=1)
-            record_trajectory(run_dir / f"attempt_{task}.rrd", model, qpos, dt=g2p.dt,
-                              activation=rec["activation"][0].numpy(), tendon_length=rec["tendon_length"][0].numpy(),
-                              tendon_force=rec["tendon_force"][0].numpy(), target=rec["target"][0].numpy(),
-                              name=f"tendon_rl_g2p_{task}_k{stiffness_text(k)}_s{cfg.seed}",
-                              extra_scalars={k: rec[k][0].numpy()
-                                             for k in ("muscle_force", "spring_force", "elastic_energy")})
+            record_attempt(run_dir / f"attempt_{task}.rrd", model, rec, g2p, body,
+                           name=f"tendon_rl_g2p_{task}_k{stiffness_text(k)}_s{cfg.seed}")
         _figures(run_dir, curves, attempts, g2p.dt, names)
         log.summary({f"eval/rmse_{t}_{j}": v for t in attempts for j, v in metrics[f"rmse_{t}"].items()})
     return metrics
