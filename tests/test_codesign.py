@@ -203,3 +203,44 @@ def test_train_sweeps_any_field_with_the_optuna_sweeper(tmp_path, monkeypatch):
     best = max(runs, key=lambda r: r["mean_reward"])
     assert study["best_value"] == best["mean_reward"] and len({r["mean_reward"] for r in runs}) == 2
     assert study["best_params"]["stiffness"] == best["stiffness"]
+
+
+def test_a_search_on_another_body_sets_one_stiffness_per_tendon_and_names_them(tmp_path):
+    """myo-sim's elbow: six tendons, one joint. Its held-out K = 0 runs are Experiment 1's on
+    the elbow, number for number; the leg's identity names no body, the elbow's does."""
+    from tendon_rl.codesign.command import identity
+    from tendon_rl.experiments import stiffness_sweep
+
+    out = tmp_path / "elbow"
+    elbow = ["body=myoelbow", "objective=cyclical", "generations=1", "popsize=2", "runs=1", "heldout_runs=2",
+             *TINY, "grid=[0]"]
+    summary = codesign(config(*elbow, f"out={out}"))
+    tendons = ["TRIlong_tendon", "TRIlat_tendon", "TRImed_tendon", "BIClong_tendon", "BICshort_tendon", "BRA_tendon"]
+    assert len(summary["best"]["stiffness"]) == 6
+    assert all(0 <= k <= 20000 for k in summary["best"]["stiffness"])
+    df = read_results(out / "results.csv")
+    assert set(df[df.metric == "rmse"].joint) == {"r_elbow_flex", "mean"}
+    assert all(len(c.split("/")) == 6 for c in df.condition)
+    assert "K=0/0/0/0/0/0" in set(df.condition)
+    report = (out / "report.md").read_text()
+    assert f"over K of {', '.join(tendons)} in [0, 20000] N/m" in report and f"K (N/m, {'/'.join(tendons)})" in report
+    sweep = reproduce_config("body=myoelbow", "runs=2", "stiffness=[0]", f"out={tmp_path / 'sweep'}",
+                             *[o for o in TINY if o.startswith(("g2p.", "progress"))])
+    theirs = [r for r in stiffness_sweep.run(sweep, range(2)) if r["task"] == "cyclical" and r["metric"] == "rmse"]
+    ours = df[(df.experiment == "codesign_heldout") & (df.condition == "K=0/0/0/0/0/0")]
+    assert len(ours) == len(theirs) == 4
+    for r in theirs:
+        assert ours[(ours.run == r["run"]) & (ours.joint == r["joint"])].value.item() == r["value"]
+    assert "body" not in identity(config(*SEARCH)) and identity(config(*elbow))["body"]["name"] == "myoelbow"
+    with pytest.raises(ConfigError, match=r"holds a search of another config \(differs in: body\)"):
+        codesign(config(*elbow, "body=myofinger", f"out={out}"))
+
+
+def test_walk_is_the_legs_and_an_unknown_body_is_one_line(tmp_path):
+    with pytest.raises(ConfigError, match="^objective=walk is the leg's .*; body=myoelbow has p2p, cyclical$"):
+        codesign(config("body=myoelbow", "objective=walk", *TINY, f"out={tmp_path / 'w'}"))
+    assert not (tmp_path / "w").exists()
+    p = subprocess.run([sys.executable, "-m", "tendon_rl.codesign", "body=elbow", f"out={tmp_path / 'x'}"],
+                       capture_output=True, text=True, cwd=ROOT, env=ENV, timeout=120)
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert p.stderr.startswith("tendon_rl.codesign: error: body must be one of leg, myoelbow") and "'elbow'" in p.stderr

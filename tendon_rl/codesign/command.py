@@ -22,7 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
 from tendon_rl import identity as identity_
-from tendon_rl.commands import CONFIG_DIR, resolver_text
+from tendon_rl.commands import CONFIG_DIR, check_choices, resolver_text
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
@@ -119,10 +119,12 @@ def search(cfg: DictConfig, out: Path) -> list:
 
     from tendon_rl.codesign.evaluation import rows, score, training_seeds
     from tendon_rl.codesign.report import best_candidate
+    from tendon_rl.codesign.config import tendons
     from tendon_rl.codesign.search import make_search, stiffness_of
     from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
 
-    state = _load_state(out) or {"generation": -1, "search": make_search(cfg)}
+    m = len(tendons(cfg))
+    state = _load_state(out) or {"generation": -1, "search": make_search(cfg, m)}
     parts = [read_results(_gen_path(out, g)) for g in range(state["generation"] + 1)]
     timing = json.loads((out / TIMING).read_text()) if (out / TIMING).exists() else {}
     progress = Progress(cfg, state["generation"] + 1)
@@ -131,7 +133,7 @@ def search(cfg: DictConfig, out: Path) -> list:
         searcher = state["search"]
         ks = [stiffness_of(x, lo, hi) for x in searcher.ask()]
         unique = [list(k) for k in dict.fromkeys(map(tuple, ks))]  # equal K, equal numbers: scored once
-        grid = [[float(k)] * 3 for k in cfg.grid] if g == 0 else []  # the grid on generation 0's seeds
+        grid = [[float(k)] * m for k in cfg.grid] if g == 0 else []  # the grid on generation 0's seeds
         scores = score(cfg, unique + grid, training_seeds(cfg.seed, g, cfg.runs))
         objective = dict(zip(map(tuple, unique), scores.objective))
         searcher.tell([objective[tuple(k)] for k in ks])
@@ -155,6 +157,7 @@ def heldout(cfg: DictConfig, out: Path, searched):
     """The held-out rows: the best candidate, the grid's best uniform K and K = 0, one batch."""
     import pandas as pd
 
+    from tendon_rl.codesign.config import tendons
     from tendon_rl.codesign.evaluation import heldout_seeds, rows, score
     from tendon_rl.codesign.report import best_candidate, best_grid
     from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
@@ -165,7 +168,8 @@ def heldout(cfg: DictConfig, out: Path, searched):
     if cfg.progress:
         print(f"codesign: held-out test, {cfg.heldout_runs} runs", file=sys.stderr)
     best, grid = best_candidate(searched)["stiffness"], best_grid(searched)["stiffness"]
-    ks = [list(k) for k in dict.fromkeys([tuple(best), (grid,) * 3, (0.0,) * 3])]
+    m = len(tendons(cfg))
+    ks = [list(k) for k in dict.fromkeys([tuple(best), (grid,) * m, (0.0,) * m])]
     scores = score(cfg, ks, heldout_seeds(cfg.seed, cfg.heldout_runs))
     table = rows("codesign_heldout", cfg.objective, ks, scores, 0, list(range(cfg.heldout_runs)))
     write_atomic(path, pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
@@ -210,8 +214,8 @@ def codesign(cfg: DictConfig) -> dict:
 
 def help_text(root: DictConfig) -> str:
     lines = ["python -m tendon_rl.codesign [OVERRIDE ...]   (--cfg job: the composed config)", "",
-             "Searches the stiffness of the three tendons (T0, T1, T2) with CMA-ES (or Optuna), each candidate "
-             "scored by G2P runs;", "then tests the best, the best uniform K of the grid and K = 0 on held-out "
+             "Searches the stiffness of each actuated tendon of the body (the leg's T0, T1, T2) with CMA-ES (or "
+             "Optuna), each candidate scored by G2P runs;", "then tests the best, the best uniform K of the grid and K = 0 on held-out "
              "seeds.", "", "Fields (name=value now, what it is [unit]; what is allowed):"]
     return "\n".join(lines + describe(CodesignConfig, values=root))
 
@@ -228,6 +232,10 @@ def _main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
+    from tendon_rl.envs.bodies import BODIES
+
+    with one_line_errors("tendon_rl.codesign", "nothing was run", "."):
+        check_choices(sys.argv[1:], "body", BODIES)
     _main()
 
 

@@ -11,13 +11,13 @@ from dataclasses import dataclass, field
 from hydra.core.config_store import ConfigStore
 
 from tendon_rl.algos.configs import G2PConfig, WalkSearchConfig
-from tendon_rl.config import ModelConfig
+from tendon_rl.config import BodyConfig, ModelConfig, body_of, body_tendons
 from tendon_rl.envs.model import PUBLISHED_STIFFNESS
 from tendon_rl.fields import Rule, integer, number, one_of, option
 
 # What a candidate is scored on: G2P in the air, Experiment 1's protocol (babble, fit the map,
-# one attempt), the mean RMSE over the runs and both joints, lower is better; or G2P's walk
-# search (Experiment 3's protocol): the success rate, then the distance walked.
+# one attempt), the mean RMSE over the runs and the body's joints, lower is better; or G2P's
+# walk search (Experiment 3's protocol, the leg's): the success rate, then the distance walked.
 OBJECTIVES = ("p2p", "cyclical", "walk")
 OPTIMIZERS = ("cma", "optuna")
 SAMPLERS = ("cmaes", "tpe")
@@ -52,13 +52,25 @@ def _grid_rule(c) -> str | None:
     return None
 
 
+def _walk_rule(c) -> str | None:
+    if c.objective == "walk" and not body_of(c.body).is_leg:
+        return f"objective=walk is the leg's (its walk variant); body={body_of(c.body).name} has p2p, cyclical"
+    return None
+
+
+def tendons(cfg) -> tuple[str, ...]:
+    """The tendons whose stiffness a search of ``cfg`` sets, in order: the body's actuated
+    tendons (the leg's T0, T1, T2)."""
+    return body_tendons(cfg.body)
+
+
 @dataclass
 class CodesignConfig:
-    """A population search over the three tendons' stiffness (T0, T1, T2), G2P learning the
-    controller of each candidate; then the best one, the best uniform K of the grid and K = 0
-    on held-out seeds."""
+    """A population search over the stiffness of each actuated tendon of the body (the leg's
+    T0, T1, T2), G2P learning the controller of each candidate; then the best one, the best
+    uniform K of the grid and K = 0 on held-out seeds."""
 
-    objective: str = option("p2p", "what a candidate is scored on: the mean RMSE (both joints, all runs) of "
+    objective: str = option("p2p", "what a candidate is scored on: the mean RMSE (all joints, all runs) of "
                             "G2P's p2p or cyclical attempt, lower is better; walk: G2P's walk search, the "
                             "success rate, then the distance", rule=one_of(*OBJECTIVES))
     optimizer: str = option("cma", "cma: CMA-ES of the cma package; optuna: an Optuna sampler (see sampler)",
@@ -84,8 +96,9 @@ class CodesignConfig:
     g2p: G2PConfig = field(default_factory=G2PConfig)
     walk_search: WalkSearchConfig = field(default_factory=WalkSearchConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    body: BodyConfig = field(default_factory=BodyConfig)  # body=NAME picks one of the body group
 
-    CHECKS = (_range_rule, _grid_rule)
+    CHECKS = (_range_rule, _grid_rule, _walk_rule)
 
 
 # Options that change where results go or how they are computed and shown, not the numbers.

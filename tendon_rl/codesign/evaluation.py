@@ -1,6 +1,6 @@
 """Scoring candidates: many stiffness vectors x the same runs, as one G2P batch.
 
-A candidate is a stiffness per tendon (T0, T1, T2). All candidates of a call share the
+A candidate is a stiffness per actuated tendon of the body (the leg's T0, T1, T2). All candidates of a call share the
 same run seeds (common random numbers: run r babbles the same activations and gets the
 same p2p target at every K), and all C x R (candidate, run) pairs babble in one batched
 simulation, train as one ensemble and attempt in one batch, Experiment 1's protocol
@@ -21,7 +21,8 @@ from tendon_rl.experiments.common import rmse_rows
 from tendon_rl.seeding import run_seed
 
 # What a run counts as once its simulation diverged: an error of pi rad, above what any
-# attempt that stays in the joints' range can make (hip and knee span 2pi/3 and pi/2).
+# attempt that stays in the joints' range can make (hip and knee span 2pi/3 and pi/2; the
+# elbow 2.27 rad, the fingers' joints less).
 DIVERGED_RMSE = math.pi
 # Training seeds are drawn from [2^62, 2^63), held-out seeds are seed * 1e6 + i with
 # seed <= 1e12: the two never coincide.
@@ -54,9 +55,9 @@ def walk_objective(rate, distance, runs: int):
 
 @dataclass
 class Scores:
-    """Per candidate and run ``[C, R, ...]``: the RMSE (rad; hip, knee; DIVERGED_RMSE where a
-    run diverged) in the air, or walk ``success`` and ``distance`` (m); divergence ``[C, R]``;
-    and where the time went."""
+    """Per candidate and run ``[C, R, ...]``: the RMSE (rad; per joint of ``joints``, the leg's
+    hip, knee; DIVERGED_RMSE where a run diverged) in the air, or walk ``success`` and
+    ``distance`` (m); divergence ``[C, R]``; and where the time went."""
 
     rmse: np.ndarray | None
     diverged: np.ndarray
@@ -64,10 +65,11 @@ class Scores:
     training_s: float  # the ensemble fit of the inverse maps
     success: np.ndarray | None = None
     distance: np.ndarray | None = None
+    joints: tuple[str, ...] = ("hip", "knee")
 
     @property
     def objective(self) -> np.ndarray:
-        """Per candidate, lower is better: the mean RMSE over its runs and both joints (rad), or
+        """Per candidate, lower is better: the mean RMSE over its runs and joints (rad), or
         :func:`walk_objective`."""
         if self.rmse is None:
             return walk_objective(self.success.mean(-1), self.distance.mean(-1), self.success.shape[-1])
@@ -78,26 +80,29 @@ class Scores:
         def cut(a):
             return None if a is None else a[candidates]
         return Scores(cut(self.rmse), self.diverged[candidates], self.physics_s, self.training_s,
-                      cut(self.success), cut(self.distance))
+                      cut(self.success), cut(self.distance), self.joints)
 
 
-def task_targets(objective: str, seeds: list[int], g2p_cfg) -> np.ndarray:
-    """The attempt's target ``[N, T, 2]`` (rad) of each run, as Experiment 1 draws it."""
-    n = g2p_cfg.attempt_samples
+def task_targets(objective: str, seeds: list[int], g2p) -> np.ndarray:
+    """The attempt's target ``[N, T, n]`` (rad) of each run, as Experiment 1 draws it on the
+    body of ``g2p`` (a :class:`~tendon_rl.algos.g2p.core.G2P`)."""
+    c = g2p.cfg
     if objective == "cyclical":
-        return np.broadcast_to(targets.cyclical(n), (len(seeds), n, 2))
-    return np.stack([targets.p2p_target(s, n, g2p_cfg.p2p_levels) for s in seeds])
+        target = g2p.cyclical_target(c.attempt_samples)
+        return np.broadcast_to(target, (len(seeds), *target.shape))
+    return np.stack([g2p.p2p_target(s, c.attempt_samples, c.p2p_levels) for s in seeds])
 
 
 def score(cfg, stiffness: list[list[float]], seeds: list[int]) -> Scores:
-    """Every candidate of ``stiffness`` (``[C][3]``, N/m) with every seed, one G2P batch."""
-    from tendon_rl.algos.g2p.core import G2P  # (torch: imported when the work starts)
+    """Every candidate of ``stiffness`` (``[C][m]``, N/m) with every seed, one G2P batch."""
+    from tendon_rl.algos.common import body_options  # (torch: imported when the work starts)
+    from tendon_rl.algos.g2p.core import G2P
 
     C, R = len(stiffness), len(seeds)
     ks = [list(map(float, stiffness[c])) for c in range(C) for _ in range(R)]
     run_seeds = [s for _ in range(C) for s in seeds]
     start = time.perf_counter()
-    g2p = G2P(cfg.g2p, run_seeds, progress=False, **cfg.model)
+    g2p = G2P(cfg.g2p, run_seeds, progress=False, **cfg.model, **body_options(cfg))
     g2p.babble(ks)
     babbled = time.perf_counter()
     g2p.fit()
@@ -110,17 +115,18 @@ def score(cfg, stiffness: list[list[float]], seeds: list[int]) -> Scores:
         return Scores(None, g2p.diverged.reshape(C, R), (babbled - start) + (done - fitted), fitted - babbled,
                       success=found["success"].astype(float).reshape(C, R),
                       distance=np.where(g2p.diverged, 0.0, found["reward"]).reshape(C, R))
-    attempt = g2p.attempt(task_targets(cfg.objective, run_seeds, cfg.g2p), ks, f"{cfg.objective} attempts")
+    attempt = g2p.attempt(task_targets(cfg.objective, run_seeds, g2p), ks, f"{cfg.objective} attempts")
     err = g2p.rmse(attempt)
     done = time.perf_counter()
     diverged = g2p.diverged | ~np.isfinite(err).all(axis=1)
     err = np.where(diverged[:, None], DIVERGED_RMSE, err)
-    return Scores(err.reshape(C, R, 2), diverged.reshape(C, R),
-                  physics_s=(babbled - start) + (done - fitted), training_s=fitted - babbled)
+    joints = g2p.layout.joints
+    return Scores(err.reshape(C, R, len(joints)), diverged.reshape(C, R),
+                  physics_s=(babbled - start) + (done - fitted), training_s=fitted - babbled, joints=joints)
 
 
 def condition(k) -> str:
-    """The ``condition`` of a per-tendon stiffness: ``K=k0/k1/k2`` (values %g)."""
+    """The ``condition`` of a per-tendon stiffness: ``K=k0/k1/...`` (values %g)."""
     return "K=" + "/".join(f"{float(v):g}" for v in k)
 
 
@@ -141,7 +147,7 @@ def rows(experiment: str, task: str, stiffness: list[list[float]], scores: Score
                 out += [dict(base, task=task, step=step, joint="", metric=m, value=float(v[c, r]))
                         for m, v in (("success", scores.success), ("distance", scores.distance))]
             else:
-                out += rmse_rows(base, task, scores.rmse[c, r], step=step)
+                out += rmse_rows(base, task, scores.rmse[c, r], step=step, joints=scores.joints)
             if scores.diverged[c, r]:
                 out.append(dict(base, task=task, step=step, joint="", metric="diverged", value=1.0))
     return out

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from tendon_rl.codesign.config import tendons
 from tendon_rl.codesign.evaluation import DIVERGED_RMSE, condition, stiffness_of_condition, walk_objective
 from tendon_rl.files import write_atomic
 from tendon_rl.report.fmt import md_table, num
@@ -31,8 +32,8 @@ def _per_run(results: pd.DataFrame, experiment: str, metric: str) -> pd.DataFram
 
 def objective_table(results: pd.DataFrame, experiment: str) -> pd.DataFrame:
     """Per evaluated (generation, candidate), in the order evaluated: its ``objective`` (the mean
-    RMSE over runs and both joints, rad; or the walk objective), its runs and its stiffness
-    ``k0, k1, k2``."""
+    RMSE over runs and joints, rad; or the walk objective), its runs and its stiffness
+    ``k0, k1, ...`` (one column per tendon)."""
     keys = ["step", "condition"]
     if (results.metric == "success").any():
         rate = _per_run(results, experiment, "success").groupby(keys, sort=False)["value"]
@@ -42,15 +43,26 @@ def objective_table(results: pd.DataFrame, experiment: str) -> pd.DataFrame:
     else:
         r = _per_run(results, experiment, "rmse")
         t = r.groupby(keys, sort=False)["value"].agg(objective="mean", runs="size").reset_index()
-    ks = np.array([stiffness_of_condition(c) for c in t.condition]).reshape(len(t), 3)
-    return t.assign(k0=ks[:, 0], k1=ks[:, 1], k2=ks[:, 2])
+    ks = np.array([stiffness_of_condition(c) for c in t.condition]).reshape(len(t), -1)
+    return t.assign(**{f"k{i}": ks[:, i] for i in range(ks.shape[1])})
+
+
+def k_columns(t: pd.DataFrame) -> list[str]:
+    """The stiffness columns of an :func:`objective_table`, one per tendon, in order."""
+    return [c for c in t.columns if c[0] == "k" and c[1:].isdigit()]
+
+
+def joints_words(results: pd.DataFrame) -> str:
+    """The joints an RMSE is the mean of, in words: the leg's "both joints"."""
+    n = results[(results.metric == "rmse") & (results.joint != "mean")].joint.nunique()
+    return "both joints" if n == 2 else "the joint" if n == 1 else f"all {n} joints"
 
 
 def best_candidate(results: pd.DataFrame) -> dict:
     """The searched candidate of lowest objective (the first evaluated, on a tie)."""
     t = objective_table(results, SEARCH)
     b = t.loc[t.objective.idxmin()]
-    return {"stiffness": [float(b.k0), float(b.k1), float(b.k2)], "generation": int(b.step),
+    return {"stiffness": [float(b[k]) for k in k_columns(t)], "generation": int(b.step),
             "training_mean": float(b.objective), "condition": str(b.condition)}
 
 
@@ -62,7 +74,7 @@ def best_grid(results: pd.DataFrame) -> dict:
 
 
 def heldout_values(results: pd.DataFrame, stiffness, metric: str = "rmse") -> np.ndarray:
-    """The held-out runs' ``metric`` (rmse: the mean of both joints) of one stiffness vector, in run order."""
+    """The held-out runs' ``metric`` (rmse: the mean of the joints) of one stiffness vector, in run order."""
     r = _per_run(results, HELDOUT, metric)
     return r[r.condition == condition(stiffness)].sort_values("run")["value"].to_numpy(float)
 
@@ -89,7 +101,8 @@ def summarize(results: pd.DataFrame, cfg) -> dict:
     bootstrap CI over the held-out runs. All three intervals draw the same resamples of the
     runs (one seed, equal sizes), so they are paired, as are the differences' intervals."""
     best, grid = best_candidate(results), best_grid(results)
-    ks = {"best": best["stiffness"], "grid_best": [grid["stiffness"]] * 3, "k0": [0.0] * 3}
+    m = len(best["stiffness"])
+    ks = {"best": best["stiffness"], "grid_best": [grid["stiffness"]] * m, "k0": [0.0] * m}
     metric, *more = measures(cfg)
     values = {name: heldout_values(results, k, metric) for name, k in ks.items()}
     h = {name: _mean_ci(v) for name, v in values.items()}
@@ -104,7 +117,7 @@ def summarize(results: pd.DataFrame, cfg) -> dict:
     return {
         "objective": cfg.objective, "optimizer": "cma" if cfg.optimizer == "cma" else f"optuna-{cfg.sampler}",
         "unit": ("success rate of the walk search (higher is better; distance in m)" if cfg.objective == "walk"
-                 else "rad: RMSE of the attempt, mean over runs and both joints (lower is better)"),
+                 else f"rad: RMSE of the attempt, mean over runs and {joints_words(results)} (lower is better)"),
         "best": {k: best[k] for k in ("stiffness", "generation", "training_mean")},
         "heldout": {"runs": int(cfg.heldout_runs), **h,
                     "best_minus_grid_best": _diff(values["best"], values["grid_best"]),
@@ -136,14 +149,28 @@ def _best_so_far(t: pd.DataFrame, label: str, path: Path) -> None:
     save_fig(fig, path)
 
 
-def _candidates(t: pd.DataFrame, best: dict, label: str, path: Path) -> None:
+def _candidates(t: pd.DataFrame, best: dict, label: str, names, path: Path) -> None:
+    """Pairs of tendons' K, coloured by objective: every pair of up to three tendons (the
+    leg's), else each tendon against the next; one tendon: its K against the objective."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4), constrained_layout=True)
-    for ax, (a, b) in zip(axes, [("k0", "k1"), ("k0", "k2"), ("k1", "k2")]):
-        sc = ax.scatter(t[a], t[b], c=t.objective, cmap="viridis_r", s=18)
-        ax.scatter([best["stiffness"][int(a[1])]], [best["stiffness"][int(b[1])]], marker="*", s=200,
+    m = len(names)
+    pairs = ([(0, 1), (0, 2), (1, 2)][:m * (m - 1) // 2] if m <= 3 else [(i, i + 1) for i in range(m - 1)])
+    if m == 1:
+        fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+        sc = ax.scatter(t.k0, t.objective, c=t.objective, cmap="viridis_r", s=18)
+        ax.scatter([best["stiffness"][0]], [t.objective.min()], marker="*", s=200, facecolor="none",
+                   edgecolor="C3", label="best")
+        ax.set(xlabel=f"K of {names[0]} (N/m)", ylabel=label)
+        axes = [ax]
+    else:
+        fig, axes = plt.subplots(1, len(pairs), figsize=(4.7 * len(pairs), 4), constrained_layout=True,
+                                 squeeze=False)
+        axes = axes[0]
+    for ax, (a, b) in zip(axes, pairs):
+        sc = ax.scatter(t[f"k{a}"], t[f"k{b}"], c=t.objective, cmap="viridis_r", s=18)
+        ax.scatter([best["stiffness"][a]], [best["stiffness"][b]], marker="*", s=200,
                    facecolor="none", edgecolor="C3", label="best")
-        ax.set(xlabel=f"K of T{a[1]} (N/m)", ylabel=f"K of T{b[1]} (N/m)")
+        ax.set(xlabel=f"K of {names[a]} (N/m)", ylabel=f"K of {names[b]} (N/m)")
     axes[0].legend(loc="best")
     fig.colorbar(sc, ax=axes, label=label)
     save_fig(fig, path)
@@ -155,7 +182,8 @@ def _heldout(results: pd.DataFrame, summary: dict, metric: str, label: str, path
     stat = {n: (h[n][metric] if metric in h[n] else h[n]) for n in ("best", "grid_best", "k0")}
     names = {"best": "best candidate\n" + condition(summary["best"]["stiffness"]),
              "grid_best": f"best uniform K\n{h['grid_best']['stiffness']:g}", "k0": "K = 0"}
-    ks = {"best": summary["best"]["stiffness"], "grid_best": [h["grid_best"]["stiffness"]] * 3, "k0": [0.0] * 3}
+    m = len(summary["best"]["stiffness"])
+    ks = {"best": summary["best"]["stiffness"], "grid_best": [h["grid_best"]["stiffness"]] * m, "k0": [0.0] * m}
     fig, ax = plt.subplots(figsize=(6, 4))
     values = np.array([heldout_values(results, ks[n], metric) for n in names])
     ax.plot(np.arange(3), values, color="0.8", lw=0.8, zorder=1)  # one line per held-out run (paired)
@@ -185,9 +213,9 @@ def _verdict(name: str, d: dict, higher_better: bool = False) -> str:
 def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, cfg) -> None:
     """``report.md`` and the figures into ``out``."""
     t = objective_table(results, SEARCH)
-    label, shown = objective_label(cfg), measures(cfg)
+    label, shown, names = objective_label(cfg), measures(cfg), tendons(cfg)
     _best_so_far(t, label, out / FIGURES[0])
-    _candidates(t, summary["best"], label, out / FIGURES[1])
+    _candidates(t, summary["best"], label, names, out / FIGURES[1])
     _heldout(results, summary, list(shown)[-1], list(shown.values())[-1], out / FIGURES[2])
     h, b = summary["heldout"], summary["best"]
     diverged = int(((results.metric == "diverged")).sum())
@@ -195,7 +223,7 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
     walk = cfg.objective == "walk"
     lines = [f"# Co-design: the tendons' stiffness for G2P's {'walk search' if walk else cfg.objective + ' attempt'}",
              "",
-             f"{searcher} over K of T0, T1, T2 in [{cfg.range[0]:g}, {cfg.range[1]:g}] N/m: "
+             f"{searcher} over K of {', '.join(names)} in [{cfg.range[0]:g}, {cfg.range[1]:g}] N/m: "
              f"{cfg.generations} generations x {cfg.popsize} candidates = {summary['evaluations']} evaluations, "
              f"each {cfg.runs} G2P runs ("
              + ("Experiment 3's protocol: babble, fit the map, the walk search" if cfg.objective == "walk" else
@@ -203,8 +231,8 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
              + "). The candidates of a generation share its seeds (common random numbers); the seeds "
              "change every generation, and none is a held-out seed. Objective: "
              + ("the success rate, then the mean distance (walk_objective), lower is better"
-                if cfg.objective == "walk" else "the attempt's RMSE, mean over runs and both joints (rad, lower "
-                "is better)")
+                if cfg.objective == "walk" else f"the attempt's RMSE, mean over runs and {joints_words(results)} "
+                "(rad, lower is better)")
              + (f"; {diverged} run(s) diverged"
                 + (f", each counted as {DIVERGED_RMSE:.4g} rad." if cfg.objective != "walk" else ".")
                 if diverged else "."), "",
@@ -216,10 +244,10 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
         def of(name):
             return h[name] if i == 0 else h[name][metric]
         suffix = "" if i == 0 else f"_{metric}"
-        lines += md_table(["", "K (N/m, T0/T1/T2)", f"held-out {words}"], [
+        lines += md_table(["", f"K (N/m, {'/'.join(names)})", f"held-out {words}"], [
             ["best candidate", condition(b["stiffness"]).removeprefix("K="), _ci(of("best"))],
             ["best uniform K of the grid", f"{h['grid_best']['stiffness']:g} (all)", _ci(of("grid_best"))],
-            ["K = 0", "0/0/0", _ci(of("k0"))],
+            ["K = 0", "/".join("0" * len(names)), _ci(of("k0"))],
             ["best - grid best", "", _ci(h[f"best_minus_grid_best{suffix}"])],
             ["best - K = 0", "", _ci(h[f"best_minus_k0{suffix}"])]])
         higher = metric != "rmse"

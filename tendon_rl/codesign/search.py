@@ -1,7 +1,7 @@
-"""The search over the three tendons' stiffness: CMA-ES of the ``cma`` package, or an Optuna
-sampler, both through ask/tell. Neither is written here.
+"""The search over the stiffness of the body's m actuated tendons (the leg's three): CMA-ES of
+the ``cma`` package, or an Optuna sampler, both through ask/tell. Neither is written here.
 
-Both search the scaled space [0, 1]^3 (x = 0: the range's low end, 1: its high end), so one
+Both search the scaled space [0, 1]^m (x = 0: the range's low end, 1: its high end), so one
 step size suits every range. A searcher pickles whole, its random state included: after
 every generation it is written to the out, and a resumed search goes on from it exactly
 as the uninterrupted one would.
@@ -14,9 +14,11 @@ import math
 import numpy as np
 
 from tendon_rl import seeding
-from tendon_rl.envs.model import TENDONS
 
-PARAMS = tuple(f"x{i}" for i in range(len(TENDONS)))  # the scaled stiffness of T0, T1, T2
+
+def params(m: int) -> tuple[str, ...]:
+    """Optuna's names of the scaled stiffness of the m tendons (the leg's x0, x1, x2: T0, T1, T2)."""
+    return tuple(f"x{i}" for i in range(m))
 
 
 def stiffness_of(x, low: float, high: float) -> list[float]:
@@ -39,17 +41,17 @@ class Normal:
 class CMASearch:
     """CMA-ES (``cma.CMAEvolutionStrategy``) from the middle of the range, bounded to it."""
 
-    def __init__(self, popsize: int, sigma0: float, seed: int):
+    def __init__(self, popsize: int, sigma0: float, seed: int, m: int):
         import cma
 
         # seed=nan: cma leaves numpy's global state alone (the deviates are Normal's).
         opts = {"popsize": popsize, "bounds": [0.0, 1.0], "seed": math.nan, "randn": Normal(seed),
                 "verbose": -9, "verb_log": 0, "verb_disp": 0}
-        self.es = cma.CMAEvolutionStrategy([0.5] * len(TENDONS), sigma0, opts)
+        self.es = cma.CMAEvolutionStrategy([0.5] * m, sigma0, opts)
         self._asked = None
 
     def ask(self) -> np.ndarray:
-        """The next generation's candidates ``[popsize, 3]`` in the scaled space."""
+        """The next generation's candidates ``[popsize, m]`` in the scaled space."""
         self._asked = self.es.ask()
         return np.array(self._asked, dtype=np.float64)
 
@@ -62,7 +64,7 @@ class CMASearch:
 class OptunaSearch:
     """An Optuna study (in memory, pickled whole) with its CmaEsSampler or TPESampler."""
 
-    def __init__(self, popsize: int, sigma0: float, seed: int, sampler: str):
+    def __init__(self, popsize: int, sigma0: float, seed: int, sampler: str, m: int):
         import logging
 
         # Hydra's logging shows INFO: without this, importing optuna's storages logs alembic's plugins.
@@ -71,19 +73,20 @@ class OptunaSearch:
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         s = int(np.random.default_rng([seed, seeding.CODESIGN, 2]).integers(2**31))
+        self.params = params(m)
         if sampler == "cmaes":
-            chosen = optuna.samplers.CmaEsSampler(x0={p: 0.5 for p in PARAMS}, sigma0=sigma0, seed=s,
+            chosen = optuna.samplers.CmaEsSampler(x0={p: 0.5 for p in self.params}, sigma0=sigma0, seed=s,
                                                   n_startup_trials=0, warn_independent_sampling=False)
         else:
             chosen = optuna.samplers.TPESampler(seed=s, multivariate=True, warn_independent_sampling=False)
         self.popsize = popsize
         self.study = optuna.create_study(direction="minimize", sampler=chosen)
-        self.space = {p: optuna.distributions.UniformDistribution(0.0, 1.0) for p in PARAMS}
+        self.space = {p: optuna.distributions.UniformDistribution(0.0, 1.0) for p in self.params}
         self._asked = []
 
     def ask(self) -> np.ndarray:
         self._asked = [self.study.ask(self.space) for _ in range(self.popsize)]
-        return np.array([[t.params[p] for p in PARAMS] for t in self._asked], dtype=np.float64)
+        return np.array([[t.params[p] for p in self.params] for t in self._asked], dtype=np.float64)
 
     def tell(self, values) -> None:
         for trial, v in zip(self._asked, values, strict=True):
@@ -91,8 +94,8 @@ class OptunaSearch:
         self._asked = []
 
 
-def make_search(cfg):
-    """The searcher ``cfg.optimizer`` names, seeded from ``cfg.seed``."""
+def make_search(cfg, m: int):
+    """The searcher ``cfg.optimizer`` names over ``m`` tendons, seeded from ``cfg.seed``."""
     if cfg.optimizer == "cma":
-        return CMASearch(cfg.popsize, cfg.sigma0, cfg.seed)
-    return OptunaSearch(cfg.popsize, cfg.sigma0, cfg.seed, cfg.sampler)
+        return CMASearch(cfg.popsize, cfg.sigma0, cfg.seed, m)
+    return OptunaSearch(cfg.popsize, cfg.sigma0, cfg.seed, cfg.sampler, m)
