@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tendon_rl import seeding, targets
+from tendon_rl import seeding
 from tendon_rl.experiments.common import rmse_rows
 from tendon_rl.seeding import run_seed
 
