@@ -122,6 +122,37 @@ def test_cyclical_target_of_a_body_is_a_sinusoid_per_joint_in_80_percent_of_its_
                                               -np.pi / 4 * (1 - np.cos(1.4 * np.pi * t))], 1), atol=1e-12)
 
 
+def test_motorfinger_targets_span_what_it_reaches_babbling_at_500_n_per_m_and_other_bodies_their_ranges():
+    from tendon_rl import seeding
+
+    # Babble as the published protocol does (seed 0's stream, each control held for the 5
+    # physics steps of a 0.01 s control step), stepping MuJoCo here, at the reference K.
+    model = make_model(body="motorfinger", stiffness=bodies.REACH_STIFFNESS)
+    layout, data = T.Layout.of(model, "motorfinger"), mujoco.MjData(model)
+    controls = babbling_signal(seeding.generators([0], 1, seeding.BABBLING)[0], 18000, 0.01, layout.ctrlrange)
+    q = np.zeros((len(controls), 4))
+    for i, u in enumerate(controls):
+        data.ctrl[layout.actuators] = u
+        mujoco.mj_step(model, data, 5)
+        q[i] = data.qpos[layout.leg]
+    reached = np.percentile(q[200:], [1, 99], axis=0).T  # the 2 s G2P discards left out
+    assert ((layout.joint_range[:, 0] - 1e-3 <= reached[:, 0]) & (reached[:, 1] <= layout.joint_range[:, 1] + 1e-3)).all()
+    np.testing.assert_allclose(layout.target_range, reached, rtol=0, atol=0.005 + 1e-9)
+    assert layout.target_range.tolist() == [list(bodies.REACH["motorfinger"][j]) for j in layout.joints]
+    # pip and dip hardly leave rest: 80 % of their ranges (0.84 rad) is out of reach there
+    assert (reached[2:, 1] < 0.05).all() and (np.ptp(layout.joint_range[2:], axis=1) > 1.0).all()
+    # both tasks follow it, in the env as in G2P: sinusoids within it, postures drawn from it
+    cyc = T.TASKS["cyclical"].target(None, layout, 0.01)
+    np.testing.assert_array_equal(cyc, targets.sinusoids(layout.target_range, 3000, 0.01))
+    p2p = T.TASKS["p2p"].target(np.random.default_rng(0), layout, 0.01)
+    assert ((p2p >= layout.target_range[:, 0]) & (p2p <= layout.target_range[:, 1])).all()
+    assert (np.ptp(p2p, axis=0)[[0, 1]] > 0.5 * np.ptp(layout.target_range, axis=1)[[0, 1]]).all()
+    # the elbow reaches its whole range (and myofinger's muscles more): their targets keep the joints' ranges
+    for name in ("myoelbow", "myofinger"):
+        other = T.Layout.of(make_model(body=name), name)
+        np.testing.assert_array_equal(other.target_range, other.joint_range)
+
+
 def test_babbling_of_a_body_stays_in_each_actuators_control_range_and_the_leg_babbles_as_before():
     ranges = np.array([[-1.0, 0.0], [0.001, 1.0], [-2.0, -1.0]])
     a = babbling_signal(np.random.default_rng(0), 5000, 0.01, ranges)

@@ -68,7 +68,7 @@ class _BodyConformance(test_utils.EnvironmentTestMixin):
     def test_reward_tracks_the_bodys_target(self):
         env = self.environment
         layout = env.physics.layout
-        ref = targets.sinusoids(layout.joint_range, 20, 0.01)
+        ref = targets.sinusoids(layout.target_range, 20, 0.01)
         step = env.reset()
         np.testing.assert_allclose(step.observation["target"], ref[0])
         action = env.action_spec().maximum

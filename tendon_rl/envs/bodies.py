@@ -33,6 +33,17 @@ _MYO_SIM = {"myoelbow": "legacy/elbow/myoelbow_1dof6muscles.xml",
             "motorfinger": "legacy/finger/motorfinger_v0.xml",
             "myofinger": "legacy/finger/myofinger_v0.xml"}
 
+# The joint ranges a body's tracking targets span where they are not its joints' ranges:
+# what the body reaches. motorfinger's 5-20 N motors pull ~2.5 cm moment arms against the
+# parallel springs, so at K = REACH_STIFFNESS its babbling (the published protocol, seed 0)
+# keeps IFpip and IFdip within 0.03 rad of rest, and IFadb, IFmcp within a third of their
+# ranges: these are the 1st-99th percentiles of its babbled postures, rounded to 0.01 rad
+# (tests/test_bodies.py measures them again). A sinusoid over 80 % of the joints' own
+# ranges would ask pip and dip for 0.84 rad they cannot reach at that K.
+REACH_STIFFNESS = 500.0  # N/m
+REACH = {"motorfinger": {"IFadb": (-0.14, 0.24), "IFmcp": (0.06, 0.62), "IFpip": (0.0, 0.01),
+                         "IFdip": (0.0, 0.03)}}
+
 
 @dataclass(frozen=True)
 class Body:
@@ -112,6 +123,14 @@ def get(body=DEFAULT) -> Body:
         raise ValueError("body.joints, body.tendons and body.actuators are for the MJCF bodies; the leg's are "
                          "hip, knee and T0, T1, T2")
     return Body(name, path, **named)
+
+
+def target_range(body, joints, joint_range) -> np.ndarray:
+    """The range ``[n, 2]`` each of ``joints`` spans in the tracking targets of ``body``: its
+    :data:`REACH` where the body has one, else the joint's range (``joint_range``, ``[n, 2]``)."""
+    reach = REACH.get(get(body).name, {})
+    return np.array([reach.get(j, r) for j, r in zip(joints, np.asarray(joint_range, dtype=np.float64))],
+                    dtype=np.float64).reshape(-1, 2)
 
 
 def name_of(body) -> str:

@@ -55,8 +55,8 @@ class Tracking(Task):
                 return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
             return targets.point_to_point(rng, n_levels=10, hold=hold)
         if self.name == "cyclical":
-            return targets.sinusoids(layout.joint_range, self.time_limit, control_dt)
-        return targets.point_to_point(rng, n_levels=10, hold=hold, ranges=layout.joint_range)
+            return targets.sinusoids(layout.target_range, self.time_limit, control_dt)
+        return targets.point_to_point(rng, n_levels=10, hold=hold, ranges=layout.target_range)
 
     def reward(self, x_before, obs, target_now, control_dt):
         return -np.sum((obs["joint_pos"] - target_now) ** 2, axis=1)
@@ -129,6 +129,7 @@ class Layout:
     gear: np.ndarray  # each actuator's gear: its tendon pulls with gear x actuator_force
     act: np.ndarray | None  # each actuator's activation in ``act``; None: motors (no state)
     joint_range: np.ndarray  # [n, 2], rad (m for a slide)
+    target_range: np.ndarray  # [n, 2]: what the tracking targets span (bodies.target_range)
     ctrlrange: np.ndarray  # [m, 2]
 
     @classmethod
@@ -157,6 +158,7 @@ class Layout:
                    tendons=tendons, actuators=actuators, gear=model.actuator_gear[actuators, 0].copy(),
                    act=None if (actadr < 0).any() else actadr,
                    joint_range=model.jnt_range[joint_ids].copy(),
+                   target_range=bodies.target_range(b, p.joints, model.jnt_range[joint_ids]),
                    ctrlrange=model.actuator_ctrlrange[actuators].copy())
 
 

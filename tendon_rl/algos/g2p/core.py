@@ -118,16 +118,17 @@ class G2P:
 
     def cyclical_target(self, n_samples: int) -> np.ndarray:
         """The body's cyclical target ``[T, n]``: the leg's published ellipse, else
-        :func:`tendon_rl.targets.sinusoids` within each joint's range."""
+        :func:`tendon_rl.targets.sinusoids` within each joint's target range (its range, or
+        what the body reaches: :func:`tendon_rl.envs.bodies.target_range`)."""
         if self.layout.is_leg:
             return targets.cyclical(n_samples)
-        return targets.sinusoids(self.layout.joint_range, n_samples, self.dt)
+        return targets.sinusoids(self.layout.target_range, n_samples, self.dt)
 
     def p2p_target(self, seed: int, n_samples: int, levels: int) -> np.ndarray:
-        """The body's point-to-point target of a run seeded ``seed``, within its joints' ranges."""
+        """The body's point-to-point target of a run seeded ``seed``, within its joints' target ranges."""
         if self.layout.is_leg:
             return targets.p2p_target(seed, n_samples, levels)
-        return targets.p2p_target(seed, n_samples, levels, ranges=self.layout.joint_range)
+        return targets.p2p_target(seed, n_samples, levels, ranges=self.layout.target_range)
 
     def baseline_rmse(self, target_angles: np.ndarray) -> np.ndarray:
         """RMSE per run and joint ``[R, n]`` of holding the initial posture (qpos0) on the
