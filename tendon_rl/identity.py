@@ -45,6 +45,8 @@ def of(cfg, ignore=(), **extra) -> dict:
         data["model"] = model_identity(data["model"])
     if data.get("body") == LEG_BODY:  # the leg: as before bodies, so its runs and outs keep their identity
         del data["body"]
+    elif isinstance(data.get("body"), dict) and data["body"].get("name") in BODY_NUMERICS:
+        data["body"] = data["body"] | {"numerics": BODY_NUMERICS[data["body"]["name"]]}
     return data | extra
 
 
@@ -107,6 +109,12 @@ def _recorded_names(data):
     if isinstance(data, dict):
         return {RENAMED.get(k, k): _recorded_names(v) for k, v in data.items()}
     return data
+
+
+# Bodies whose runs give other numbers than when they were first recorded, by version, so
+# that a run (or out) computed before is run again rather than found complete. 2:
+# motorfinger's targets span what it reaches (envs.bodies.REACH), not its joints' ranges.
+BODY_NUMERICS = {"motorfinger": 2}
 
 
 # Model options added after runs were recorded: at these defaults they stay out of a

@@ -212,3 +212,15 @@ def test_the_sweep_report_of_another_body_tests_claim_1_and_says_why_claim_2_doe
     verdict, reasons = verdicts["myoelbow"]["2"]
     assert verdict == rp.NOT_TESTABLE and len(reasons) == 2
     assert all(r.startswith("not applicable to body=myoelbow: its mid-range (2k-10k N/m) is the leg's") for r in reasons)
+
+
+def test_a_motorfinger_run_recorded_with_the_old_targets_is_run_again_and_the_other_bodies_keep_their_ids():
+    from helpers import config
+
+    from tendon_rl.train import run_id
+
+    # ids recorded last session (runs of `train algo=g2p body=B stiffness=500 seed=0`)
+    assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) == "air-k500-s0-7ac65d124b"
+    assert run_id(config("algo=g2p", "body=myofinger", "stiffness=500")) == "air-k500-s0-8bd8598839"
+    new = run_id(config("algo=g2p", "body=motorfinger", "stiffness=500"))
+    assert new.startswith("air-k500-s0-") and new != "air-k500-s0-f889cbf9e8"
