@@ -143,7 +143,10 @@ def test_motorfinger_targets_span_what_it_reaches_babbling_at_500_n_per_m_and_ot
     assert (reached[2:, 1] < 0.05).all() and (np.ptp(layout.joint_range[2:], axis=1) > 1.0).all()
     # both tasks follow it, in the env as in G2P: sinusoids within it, postures drawn from it
     cyc = T.TASKS["cyclical"].target(None, layout, 0.01)
-    np.testing.assert_array_equal(cyc, targets.sinusoids(layout.target_range, 3000, 0.01))
+    R, t = np.array(layout.target_range), np.arange(3000)[:, None] * 0.01
+    want = R.mean(1) + 0.4 * (R[:, 1] - R[:, 0]) * np.sin(2 * np.pi * 0.7 * t + np.pi / 6 * np.arange(4))
+    np.testing.assert_allclose(cyc, want, rtol=0, atol=1e-12)
+    assert ((cyc >= layout.joint_range[:, 0]) & (cyc <= layout.joint_range[:, 1])).all()
     p2p = T.TASKS["p2p"].target(np.random.default_rng(0), layout, 0.01)
     assert ((p2p >= layout.target_range[:, 0]) & (p2p <= layout.target_range[:, 1])).all()
     assert (np.ptp(p2p, axis=0)[[0, 1]] > 0.5 * np.ptp(layout.target_range, axis=1)[[0, 1]]).all()
