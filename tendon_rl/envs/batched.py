@@ -151,6 +151,13 @@ class TendonLegEnv(EnvBase):
             m = len(self.layout.actuators)
             self.action_spec = Bounded(low=self._ctrl_low.expand(n, m), high=self._ctrl_high.expand(n, m),
                                        shape=(n, m), dtype=torch.float32)
+        # What each step checks and draws against, read once: a spec lookup costs about
+        # as much as the check.
+        self._action_shape = tuple(self.action_spec.shape)
+        self._action_low, self._action_high = self.action_spec.space.low, self.action_spec.space.high
+        self._action_span = self._action_high - self._action_low
+        self._action_bounds = ((0.0, 1.0) if self.layout.is_leg
+                               else (self._ctrl_low.numpy(), self._ctrl_high.numpy()))
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(
             {k: Binary(n=1, shape=(n, 1), dtype=torch.bool)
@@ -217,14 +224,16 @@ class TendonLegEnv(EnvBase):
 
     def _tensordict(self, obs: dict, done: np.ndarray, **extra) -> TensorDict:
         """Observation entries and done flags ``[N, 3]`` (done, terminated, truncated)."""
-        # One float32 buffer for all entries, one conversion to torch.
-        buf = np.concatenate([obs[k] for k in self._obs_keys], axis=1, dtype=np.float32)
-        out = dict(zip(self._obs_keys, torch.from_numpy(buf).split(self._obs_sizes, dim=1)))
-        flags = torch.from_numpy(np.concatenate([done, self._diverged[:, None]], axis=1)).split(1, dim=1)
-        out.update(zip(("done", "terminated", "truncated", "diverged"), flags), **extra)
+        # Each entry its own contiguous tensor: as cheap to make as views of one buffer,
+        # and stacking a trajectory of them (rollout, collectors) is several times faster.
+        out = {k: torch.from_numpy(obs[k].astype(np.float32)) for k in self._obs_keys}
+        flags = np.empty((4, self.num_envs, 1), dtype=bool)
+        flags[:3, :, 0], flags[3, :, 0] = done.T, self._diverged
+        out.update(zip(("done", "terminated", "truncated", "diverged"), torch.from_numpy(flags)), **extra)
         # The entries are built right here with the env's batch size, on the CPU:
-        # skip TensorDict's validation of them (a measurable share of a step).
-        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+        # skip TensorDict's validation of them (a measurable share of a step). With the
+        # env's device set, TorchRL's step puts it under "next" without copying it.
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device)
 
     def play(self, activations: np.ndarray, record=(), ids=None) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Play ``[n, T, m]`` activations (controls) open-loop from a fresh episode start, in C.
@@ -317,20 +326,34 @@ class TendonLegEnv(EnvBase):
         return self._tensordict(self._observation(), np.zeros((self.num_envs, 3), dtype=bool))
 
     def _step(self, tensordict: TensorDict) -> TensorDict:
-        action = tensordict.get("action")
-        if action.shape != self.action_spec.shape:
-            T.check_action(action.detach().cpu().numpy(), shape=tuple(self.action_spec.shape),
-                           layout=self.layout)  # raises
-        if not (torch.isfinite(action).all() if self.clip_actions else self._in_range(action)):
-            T.check_action(action.detach().cpu().numpy(), clip=self.clip_actions,
-                           layout=self.layout)  # raises, naming the problem
-        obs, reward, done = self.advance(action.detach().cpu().numpy())
+        action = tensordict.get("action").detach().cpu().numpy()
+        if action.shape != self._action_shape:
+            T.check_action(action, shape=self._action_shape, layout=self.layout)  # raises
+        if not (np.isfinite(action).all() if self.clip_actions else self._in_range(action)):
+            T.check_action(action, clip=self.clip_actions, layout=self.layout)  # raises, naming the problem
+        obs, reward, done = self.advance(action)
         return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
 
-    def _in_range(self, action: torch.Tensor) -> bool:
-        if self.layout.is_leg:
-            return bool(((action >= 0) & (action <= 1)).all())
-        return bool(((action >= self._ctrl_low) & (action <= self._ctrl_high)).all())
+    def _in_range(self, action: np.ndarray) -> bool:
+        # Against the spec's float32 bounds, as the spec itself compares; NaN is never in range.
+        low, high = self._action_bounds
+        return bool(low <= action.min() and action.max() <= high) if self.layout.is_leg else \
+            bool((action >= low).all() and (action <= high).all())
+
+    def rand_action(self, tensordict: TensorDict | None = None) -> TensorDict:
+        """TorchRL's random action (the policy of ``rollout()`` without one): the numbers
+        the action spec's ``rand()`` draws from torch's generator, written as ``"action"``
+        without building a TensorDict of them first (a large share of a step)."""
+        low, high = self._action_bounds
+        action = torch.empty(self._action_shape).uniform_()
+        if not self.layout.is_leg:  # the spec's affine map and clamps; the leg's [0, 1) is the draw itself
+            action = action * self._action_span + self._action_low
+            action = torch.where(action > self._action_high, self._action_high, action)
+            action = torch.where(action < self._action_low, self._action_low, action)
+        if tensordict is None:
+            return TensorDict._new_unsafe({"action": action}, batch_size=self.batch_size, device=self.device)
+        tensordict.set("action", action)
+        return tensordict
 
     def advance(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         """One control step of every simulation with checked ``[num_envs, 3]`` activations,
