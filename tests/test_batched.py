@@ -275,3 +275,47 @@ def test_unseeded_envs_differ_and_set_seed_follows_torchrl():
     assert a.set_seed(3) == seed_generator(3)
     torch.testing.assert_close(a.reset()["target"], make_env("p2p", num_envs=2, seed=3).reset()["target"],
                                rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("body", ["leg", "myoelbow"])
+def test_a_random_rollout_is_each_simulation_stepped_alone_in_plain_mujoco_bit_for_bit(body):
+    """``env.rollout()`` with TorchRL's random policy, against a reference written here: the
+    action spec's own ``rand()`` draws from the same torch seed, each simulation stepped in
+    its own MjData (mj_step, then the position and velocity stages at the new state: current
+    tendon lengths and velocities), its entries by the spec's laws (muscle force = -actuator
+    force x gear, a two-way spring K (L - L0), a damper b dL/dt), then cast to float32."""
+    import mujoco
+
+    ks, steps = [0.0, 700.0, 5000.0], 25
+    env = make_env("cyclical", stiffness=ks, num_envs=3, seed=0, body=body)
+    torch.manual_seed(0)
+    td = env.rollout(steps)
+    torch.manual_seed(0)
+    actions = torch.stack([env.action_spec.rand() for _ in range(steps)], dim=1).numpy()
+    np.testing.assert_array_equal(td["action"].numpy(), actions)
+    lay = env.layout
+    assert (lay.lengthspring[:, 0] == lay.lengthspring[:, 1]).all() and not lay.stiffness_poly.any()
+    m, skip = env.model, env.task.n_sub_steps
+    target = env._targets[0]  # the body's cyclical target, the same in every simulation
+    for i, k in enumerate(ks):
+        m.tendon_stiffness[lay.tendons] = k
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        for t in range(steps):
+            d.ctrl[lay.actuators] = actions[i, t]
+            for _ in range(skip):
+                mujoco.mj_step(m, d)
+            mujoco.mj_fwdPosition(m, d)
+            mujoco.mj_fwdVelocity(m, d)
+            L, v = d.ten_length[lay.tendons], d.ten_velocity[lay.tendons]
+            x = L - lay.lengthspring[:, 0]
+            muscle, spring = -d.actuator_force[lay.actuators] * lay.gear, k * x
+            q = d.qpos[lay.leg]
+            want = {"joint_pos": q, "joint_vel": d.qvel[lay.leg], "tendon_length": L,
+                    "tendon_force": muscle + spring + lay.damping * v, "activation": d.act[lay.act],
+                    "muscle_force": muscle, "spring_force": spring, "elastic_energy": 0.5 * k * x * x,
+                    "target": target[t + 1], "reward": -np.sum((q - target[t]) ** 2, keepdims=True)}
+            for key, value in want.items():
+                np.testing.assert_array_equal(td["next", key][i, t].numpy(), value.astype(np.float32),
+                                              err_msg=f"{key} of simulation {i} at step {t}")
+    assert not td["next", "done"].any() and not td["next", "diverged"].any()
