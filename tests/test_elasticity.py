@@ -134,3 +134,25 @@ def test_a_batch_goes_on_from_its_completed_kinds(out, results):
     assert ours[order].astype(str).equals(theirs[order].astype(str))
     changed = ours["value"].to_numpy() != theirs["value"].to_numpy()
     assert changed.sum() == 1 and ours["value"][changed].tolist() == [123.5]
+
+
+def test_a_share_of_an_unresolved_benefit_is_marked_not_interpretable():
+    """two_way's own benefit (RMSE at K = 0 minus the mid-range mean) straddling 0 makes any
+    kind's share of it meaningless: the table says so next to the ratio; a resolved one has no note."""
+    from tendon_rl.report.elasticity import NAME, mid_range_gains
+    from tendon_rl.report.experiment import Context
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for task, two_way_gain in (("p2p", 0.2), ("cyclical", 0.0)):
+        for run in range(12):
+            noise = rng.normal(0, 0.05)
+            for kind, gain in (("two_way", two_way_gain + noise), ("tension_only", 0.1 + rng.normal(0, 0.02))):
+                for k, v in ((0.0, 0.5 + gain), (2000.0, 0.5), (7000.0, 0.5), (20000.0, 0.6)):
+                    rows.append(dict(experiment=NAME, condition=kind, stiffness=k, run=run, task=task, step=0,
+                                     joint="mean", metric="rmse", value=v))
+    g = mid_range_gains(Context(pd.DataFrame(rows), n_boot=500)).set_index(["task", "kind"])
+    assert g.loc[("cyclical", "two_way"), "gain_lo"] < 0 < g.loc[("cyclical", "two_way"), "gain_hi"]
+    assert g.loc[("cyclical", "tension_only"), "note"].startswith("not interpretable: two_way's own benefit")
+    assert g.loc[("p2p", "two_way"), "gain_lo"] > 0 and g.loc[("p2p", "tension_only"), "note"] == ""
+    assert g.loc[("p2p", "tension_only"), "ratio"] == pytest.approx(0.5, abs=0.1)

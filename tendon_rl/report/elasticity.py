@@ -53,7 +53,8 @@ def mid_range_gains(ctx: Context) -> pd.DataFrame:
     same runs: (kind's mean gain) / (two_way's mean gain), with paired bootstrap CIs.
 
     Columns: task, kind, n, gain, gain_lo, gain_hi, ratio, ratio_lo, ratio_hi, note (ratio
-    NaN-free: empty note means the ratio is defined). Empty if the K grid has no mid-range."""
+    NaN-free: empty note means the ratio is defined and interpretable; a note says why not, e.g.
+    when ``two_way``'s own benefit CI includes 0). Empty if the K grid has no mid-range."""
     r = rmse_mean_joint(ctx.df, NAME)
     cols = ["task", "kind", "n", "gain", "gain_lo", "gain_hi", "ratio", "ratio_lo", "ratio_hi", "note"]
     if not len(r):
@@ -73,8 +74,10 @@ def mid_range_gains(ctx: Context) -> pd.DataFrame:
             wide = wide[[k_lo, *mid]].dropna()
             gains[kind] = wide[k_lo] - wide[mid].mean(axis=1)
         ref = gains.get(REFERENCE)
+        cis = {kind: bootstrap_ci(g.to_numpy(), ctx.n_boot, ctx.level, ctx.seed) if len(g) else (0.0, 0.0)
+               for kind, g in gains.items()}
         for kind, g in gains.items():
-            lo, hi = bootstrap_ci(g.to_numpy(), ctx.n_boot, ctx.level, ctx.seed) if len(g) else (0.0, 0.0)
+            lo, hi = cis[kind]
             row = [task, kind, len(g), float(g.mean()), lo, hi, 0.0, 0.0, 0.0, ""]
             if ref is None:
                 row[-1] = f"no {REFERENCE} rows"
@@ -84,8 +87,22 @@ def mid_range_gains(ctx: Context) -> pd.DataFrame:
                     row[6:9] = paired_ratio_ci(a, b, ctx.n_boot, ctx.level, ctx.seed)
                 except ValueError as e:
                     row[-1] = f"ratio undefined: {e}"
+                ref_lo, ref_hi = cis[REFERENCE]
+                if not row[-1] and kind != REFERENCE and ref_lo <= 0.0 <= ref_hi:
+                    # A share of a benefit that may be 0 (or negative) has no meaning, whatever its CI.
+                    row[-1] = (f"not interpretable: {REFERENCE}'s own benefit is not resolved "
+                               f"(its CI [{num(ref_lo)}, {num(ref_hi)}] includes 0)")
             out.append(row)
     return pd.DataFrame(out, columns=cols)
+
+
+def _share(x) -> str:
+    """A kind's share of the reference's benefit, as the report shows it: the ratio and its CI,
+    with the note when it is not interpretable; only the note when there is no ratio."""
+    ratio = f"{num(x.ratio, 3)} {ci_text(x.ratio_lo, x.ratio_hi, x.n, 3)}"
+    if not x.note:
+        return ratio
+    return f"{ratio} ({x.note})" if x.note.startswith("not interpretable") else x.note
 
 
 def k0_identity(df: pd.DataFrame) -> str:
@@ -197,8 +214,7 @@ class Elasticity(ExperimentReport):
                       f"{fk(MID_RANGE[1])}] N/m (positive: mid-range tracks better); the share is the "
                       f"kind's mean benefit over {REFERENCE}'s on the same runs, with a run-paired bootstrap CI.",
                       ""]
-            rows = [[x.task, x.kind, x.n, f"{num(x.gain)} {ci_text(x.gain_lo, x.gain_hi, x.n)}",
-                     (f"{num(x.ratio, 3)} {ci_text(x.ratio_lo, x.ratio_hi, x.n, 3)}" if not x.note else x.note)]
+            rows = [[x.task, x.kind, x.n, f"{num(x.gain)} {ci_text(x.gain_lo, x.gain_hi, x.n)}", _share(x)]
                     for x in gains.itertuples(index=False)]
             lines += md_table(["task", "kind", "n", "benefit (rad) [95% CI]", f"share of {REFERENCE}'s [95% CI]"],
                               rows) + [""]
