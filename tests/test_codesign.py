@@ -16,13 +16,13 @@ from scipy import stats
 
 from helpers import ROOT, reproduce_config
 from tendon_rl.codesign.command import codesign
-from tendon_rl.codesign.evaluation import heldout_seeds, score, training_seeds, walk_objective
+from tendon_rl.codesign.evaluation import heldout_seeds, rescore_seeds, score, training_seeds, walk_objective
 from tendon_rl.commands import CONFIG_DIR
 from tendon_rl.errors import ConfigError
 from tendon_rl.report import read_results
 
 TINY = ["g2p.babbling_samples=300", "g2p.babbling_discard=50", "g2p.epochs=1", "g2p.attempt_samples=100",
-        "grid=[0,7000]", "progress=false"]
+        "grid=[0,7000]", "rescore_runs=2", "progress=false"]
 SEARCH = ["generations=2", "popsize=3", "runs=2", "heldout_runs=3", *TINY]
 ENV = dict(os.environ, MUJOCO_GL="disable", WANDB_MODE="disabled", PYTHONPATH=str(ROOT))
 
@@ -81,6 +81,10 @@ def test_common_random_numbers_within_a_generation_and_a_candidate_alone_is_the_
     gens = [training_seeds(0, g, 4) for g in range(3)]
     assert gens[0] == training_seeds(0, 0, 4) and len({s for g in gens for s in g}) == 12
     assert not {s for g in gens for s in g} & set(heldout_seeds(0, 100)) and all(s >= 2**62 for s in gens[0])
+    # The re-scoring's seeds are fresh too: distinct, none a generation's or a held-out one.
+    again = rescore_seeds(0, 8)
+    assert len(set(again)) == 8 and again[:3] == rescore_seeds(0, 3) and again != rescore_seeds(1, 8)
+    assert not set(again) & ({s for g in gens for s in g} | set(heldout_seeds(0, 100)))
 
 
 def _grid_and_heldout_are_experiment_1(results, cfg, tmp_path):
@@ -127,7 +131,19 @@ def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_
     assert len(search) == 2 * 3 * 2 and sorted(set(search.step)) == [0, 1]
     objective = search.groupby(["step", "condition"]).value.mean()
     best = "K=" + "/".join(f"{k:g}" for k in summary["best"]["stiffness"])
-    assert objective.min() == objective[(summary["best"]["generation"], best)]
+    # The best of each generation, scored again on the same fresh seeds: the best of those is tested.
+    generation_best = objective.groupby(level="step").idxmin().tolist()
+    rescored = df[(df.experiment == "codesign_rescore") & (df.joint == "mean") & (df.metric == "rmse")]
+    again = rescored.groupby(["step", "condition"]).value.mean()
+    assert sorted(again.index) == sorted(generation_best) and rescored.groupby("condition").size().eq(2).all()
+    assert len(set(rescored.groupby("run").value.size())) == 1  # every candidate on the same runs
+    assert again.idxmin() == (summary["best"]["generation"], best)
+    assert summary["best"]["rescore_mean"] == again.min()
+    assert summary["best"]["training_mean"] == objective[(summary["best"]["generation"], best)]
+    assert objective.groupby(level="step").min()[summary["best"]["generation"]] == summary["best"]["training_mean"]
+    assert [(c["generation"], "K=" + "/".join(f"{k:g}" for k in c["stiffness"]), c["rescore_mean"])
+            for c in summary["rescore"]["candidates"]] == [(g, c, again[(g, c)]) for g, c in generation_best]
+    assert "## Re-scoring the best of each generation" in (whole / "report.md").read_text()
     grid = df[(df.experiment == "codesign_grid") & (df.joint == "mean")].groupby("stiffness").value.mean()
     assert summary["heldout"]["grid_best"]["stiffness"] == grid.idxmin() and set(grid.index) == {0.0, 7000.0}
     held = df[(df.experiment == "codesign_heldout") & (df.joint == "mean")]
@@ -151,6 +167,13 @@ def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_
     # Another config in the same out is refused, naming what differs.
     with pytest.raises(ConfigError, match=r"holds a search of another config \(differs in: popsize\)"):
         codesign(config(*SEARCH, "popsize=4", f"out={whole}"))
+    # So is a search written before re-scoring (no numerics, no rescore_runs): its best is chosen otherwise.
+    record = json.loads((whole / "codesign.json").read_text())
+    for key in ("numerics", "rescore_runs"):
+        del record["identity"][key]
+    (whole / "codesign.json").write_text(json.dumps(record))
+    with pytest.raises(ConfigError, match=r"another config \(differs in: numerics, rescore_runs\)"):
+        codesign(config(*SEARCH, f"out={whole}"))
 
 
 def test_optuna_optimizer_gives_the_same_outputs(tmp_path):

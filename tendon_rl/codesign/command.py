@@ -2,10 +2,14 @@
 
 Writes into ``out``: ``codesign.json`` (the config it holds), after every generation
 ``generations/gen-NNNN.csv`` (its evaluations) and then ``state.pkl`` (the optimiser after
-that generation), then ``heldout.csv``, ``results.csv`` (every evaluation, the shared
+that generation), then ``rescore.csv``, ``heldout.csv``, ``results.csv`` (every evaluation, the shared
 columns), ``summary.json``, ``report.md`` and the figures. Every file is written whole or
 not at all, so after Ctrl-C or ``kill -9`` the same command goes on after the last
 completed generation and gives the same ``summary.json`` as an uninterrupted search.
+
+Before the held-out test, the best candidate of each generation (each measured on its own
+generation's seeds, some easier than others) is scored again, all on the same fresh seeds
+(``rescore.csv``); the best of those is the one the held-out test evaluates.
 """
 
 from __future__ import annotations
@@ -32,8 +36,13 @@ from tendon_rl.files import write_atomic
 MANIFEST = "codesign.json"
 GENERATIONS = "generations"
 STATE = "state.pkl"
+RESCORE = "rescore.csv"
 HELDOUT = "heldout.csv"
 TIMING = "timing.json"
+# The version of a search's numbers, part of its identity: an out of an older version is
+# refused, not mixed. 2: the held-out test's best candidate is chosen by re-scoring the best
+# of each generation on shared fresh seeds (1, unrecorded: the lowest training objective).
+NUMERICS = 2
 
 
 def resolve(cfg: DictConfig) -> DictConfig:
@@ -44,9 +53,10 @@ def resolve(cfg: DictConfig) -> DictConfig:
 
 def identity(cfg: DictConfig) -> dict:
     """What a search's numbers depend on (not where it goes or how it is shown):
-    :func:`tendon_rl.identity.of`; ``walk_search`` only for ``objective=walk`` (unused in the air)."""
+    :func:`tendon_rl.identity.of` and :data:`NUMERICS`; ``walk_search`` only for
+    ``objective=walk`` (unused in the air)."""
     unused = () if cfg.objective == "walk" else ("walk_search",)
-    return identity_.of(cfg, (*NOT_IDENTITY, *unused))
+    return identity_.of(cfg, (*NOT_IDENTITY, *unused), numerics=NUMERICS)
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:
@@ -118,8 +128,8 @@ def search(cfg: DictConfig, out: Path) -> list:
     import pandas as pd
 
     from tendon_rl.codesign.evaluation import rows, score, training_seeds
-    from tendon_rl.codesign.report import best_candidate
     from tendon_rl.codesign.config import tendons
+    from tendon_rl.codesign.report import best_trained
     from tendon_rl.codesign.search import make_search, stiffness_of
     from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
 
@@ -148,13 +158,47 @@ def search(cfg: DictConfig, out: Path) -> list:
         timing[str(g)] = {"physics_s": scores.physics_s, "training_s": scores.training_s,
                           "runs": len(unique + grid) * cfg.runs}
         write_atomic(out / TIMING, json.dumps(timing, indent=2))
-        best = best_candidate(pd.concat(parts, ignore_index=True))
+        best = best_trained(pd.concat(parts, ignore_index=True))
         progress.generation(g, best["training_mean"], best["condition"], scores.physics_s, scores.training_s)
     return parts
 
 
+def _timed(out: Path, key: str, scores, runs: int) -> None:
+    timing = json.loads((out / TIMING).read_text())
+    timing[key] = {"physics_s": scores.physics_s, "training_s": scores.training_s, "runs": runs}
+    write_atomic(out / TIMING, json.dumps(timing, indent=2))
+
+
+def rescore(cfg: DictConfig, out: Path, searched):
+    """The re-scoring rows: the best candidate of each generation, all on the same fresh seeds
+    in one batch (``step``: the generation it was best in)."""
+    import pandas as pd
+
+    from tendon_rl.codesign.evaluation import rescore_seeds, rows, score
+    from tendon_rl.codesign.report import generation_bests
+    from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
+
+    path = out / RESCORE
+    if path.exists():
+        return read_results(path)
+    candidates = generation_bests(searched)
+    if cfg.progress:
+        print(f"codesign: the best of each generation ({len(candidates)}) scored again, {cfg.rescore_runs} runs",
+              file=sys.stderr)
+    ks = [c["stiffness"] for c in candidates]
+    scores = score(cfg, ks, rescore_seeds(cfg.seed, cfg.rescore_runs))
+    table = []
+    for i, c in enumerate(candidates):
+        table += rows("codesign_rescore", cfg.objective, [c["stiffness"]], scores.part(slice(i, i + 1)),
+                      c["generation"], list(range(cfg.rescore_runs)))
+    write_atomic(path, pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
+    _timed(out, "rescore", scores, len(ks) * cfg.rescore_runs)
+    return read_results(path)
+
+
 def heldout(cfg: DictConfig, out: Path, searched):
-    """The held-out rows: the best candidate, the grid's best uniform K and K = 0, one batch."""
+    """The held-out rows: the best candidate (as re-scored), the grid's best uniform K and K = 0,
+    one batch."""
     import pandas as pd
 
     from tendon_rl.codesign.config import tendons
@@ -173,10 +217,7 @@ def heldout(cfg: DictConfig, out: Path, searched):
     scores = score(cfg, ks, heldout_seeds(cfg.seed, cfg.heldout_runs))
     table = rows("codesign_heldout", cfg.objective, ks, scores, 0, list(range(cfg.heldout_runs)))
     write_atomic(path, pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
-    timing = json.loads((out / TIMING).read_text())
-    timing["heldout"] = {"physics_s": scores.physics_s, "training_s": scores.training_s,
-                         "runs": len(ks) * cfg.heldout_runs}
-    write_atomic(out / TIMING, json.dumps(timing, indent=2))
+    _timed(out, "heldout", scores, len(ks) * cfg.heldout_runs)
     return read_results(path)
 
 
@@ -195,6 +236,7 @@ def codesign(cfg: DictConfig) -> dict:
     torch.set_num_threads(cfg.threads)
     try:
         searched = pd.concat(search(cfg, out), ignore_index=True)
+        searched = pd.concat([searched, rescore(cfg, out, searched)], ignore_index=True)
         results = pd.concat([searched, heldout(cfg, out, searched)], ignore_index=True)
     finally:
         torch.set_num_threads(threads)

@@ -80,6 +80,9 @@ class CodesignConfig:
     popsize: int = option(8, "candidates per generation", rule=integer(2))
     runs: int = option(4, "G2P runs per candidate, the same seeds for every candidate of a generation "
                        "(common random numbers), new ones each generation", rule=integer(1))
+    rescore_runs: int = option(8, "runs on which the best candidate of each generation is scored again, the "
+                               "same fresh seeds for all (none a generation's or held-out); the best of these "
+                               "goes to the held-out test", rule=integer(1))
     heldout_runs: int = option(16, "held-out runs (seeds of no generation) evaluating the best candidate, "
                                "the best grid K and K = 0", rule=integer(1))
     range: list[float] = option(doc="[low, high]: the stiffness searched, each tendon", unit="N/m",

@@ -31,13 +31,23 @@ TRAINING_SEEDS = (2**62, 2**63)
 
 def training_seeds(seed: int, generation: int, runs: int) -> list[int]:
     """The ``runs`` seeds every candidate of ``generation`` uses (new each generation)."""
-    rng = np.random.default_rng([seed, seeding.CODESIGN, 0, generation])
+    return _distinct(np.random.default_rng([seed, seeding.CODESIGN, 0, generation]), runs)
+
+
+def _distinct(rng, runs: int) -> list[int]:
+    """``runs`` distinct seeds of ``rng`` in TRAINING_SEEDS (a repeat is a 2^-62 event)."""
     out: list[int] = []
-    while len(out) < runs:  # distinct within the generation (a repeat is a 2^-62 event)
+    while len(out) < runs:
         s = int(rng.integers(*TRAINING_SEEDS))
         if s not in out:
             out.append(s)
     return out
+
+
+def rescore_seeds(seed: int, runs: int) -> list[int]:
+    """The ``runs`` seeds on which the best candidate of each generation is scored again:
+    from a stream of their own, in the training seeds' range (so never a held-out seed)."""
+    return _distinct(np.random.default_rng([seed, seeding.CODESIGN, 3]), runs)
 
 
 def heldout_seeds(seed: int, runs: int) -> list[int]:

@@ -1,4 +1,5 @@
-"""What a search found, from its rows alone: the best candidate, the grid's best uniform K,
+"""What a search found, from its rows alone: the best of each generation scored again on shared
+fresh seeds and the best of those, the grid's best uniform K,
 the held-out comparison with paired bootstrap CIs (``summary.json``), ``report.md`` and
 the figures.
 
@@ -21,7 +22,7 @@ from tendon_rl.report.plots import pyplot, save_fig
 from tendon_rl.report.stats import bootstrap_ci, paired_bootstrap_ci
 
 N_BOOT, LEVEL, BOOT_SEED = 2000, 0.95, 0
-SEARCH, GRID, HELDOUT = "codesign", "codesign_grid", "codesign_heldout"
+SEARCH, GRID, RESCORE, HELDOUT = "codesign", "codesign_grid", "codesign_rescore", "codesign_heldout"
 FIGURES = ("best_so_far.png", "candidates.png", "heldout.png")
 
 
@@ -58,12 +59,42 @@ def joints_words(results: pd.DataFrame) -> str:
     return "both joints" if n == 2 else "the joint" if n == 1 else f"all {n} joints"
 
 
-def best_candidate(results: pd.DataFrame) -> dict:
-    """The searched candidate of lowest objective (the first evaluated, on a tie)."""
-    t = objective_table(results, SEARCH)
-    b = t.loc[t.objective.idxmin()]
+def _candidate(t: pd.DataFrame, i) -> dict:
+    b = t.loc[i]
     return {"stiffness": [float(b[k]) for k in k_columns(t)], "generation": int(b.step),
             "training_mean": float(b.objective), "condition": str(b.condition)}
+
+
+def best_trained(results: pd.DataFrame) -> dict:
+    """The searched candidate of lowest training objective (the first evaluated, on a tie).
+    Its generation's seeds may have been easy ones: :func:`best_candidate` is the one tested."""
+    t = objective_table(results, SEARCH)
+    return _candidate(t, t.objective.idxmin())
+
+
+def generation_bests(results: pd.DataFrame) -> list[dict]:
+    """The best candidate of each generation (lowest objective on that generation's seeds, the
+    first on a tie), in generation order; a K already listed is not listed again."""
+    t = objective_table(results, SEARCH)
+    out: dict[str, dict] = {}
+    for _, part in t.groupby("step", sort=True):
+        c = _candidate(t, part.objective.idxmin())
+        out.setdefault(c["condition"], c)
+    return list(out.values())
+
+
+def rescored(results: pd.DataFrame) -> list[dict]:
+    """:func:`generation_bests`, each with its ``rescore_mean``: the objective on the shared
+    fresh seeds of the re-scoring (``step`` of those rows: the candidate's generation)."""
+    again = objective_table(results, RESCORE).set_index("condition").objective
+    return [c | {"rescore_mean": float(again[c["condition"]])} for c in generation_bests(results)]
+
+
+def best_candidate(results: pd.DataFrame) -> dict:
+    """The candidate the held-out test evaluates: of the best of each generation, the one of
+    lowest objective when all were scored again on the same fresh seeds (the first, on a tie)."""
+    candidates = rescored(results)
+    return min(candidates, key=lambda c: c["rescore_mean"])  # (min keeps the first of equals)
 
 
 def best_grid(results: pd.DataFrame) -> dict:
@@ -97,12 +128,13 @@ def _diff(a: np.ndarray, b: np.ndarray) -> dict:
 
 
 def summarize(results: pd.DataFrame, cfg) -> dict:
-    """``summary.json``: the best candidate, and the held-out comparison, each a mean with its
+    """``summary.json``: the best candidate (chosen by re-scoring, :func:`best_candidate`), the
+    re-scores, and the held-out comparison, each a mean with its
     bootstrap CI over the held-out runs. All three intervals draw the same resamples of the
     runs (one seed, equal sizes), so they are paired, as are the differences' intervals."""
     best, grid = best_candidate(results), best_grid(results)
-    m = len(best["stiffness"])
-    ks = {"best": best["stiffness"], "grid_best": [grid["stiffness"]] * m, "k0": [0.0] * m}
+    n_tendons = len(best["stiffness"])
+    ks = {"best": best["stiffness"], "grid_best": [grid["stiffness"]] * n_tendons, "k0": [0.0] * n_tendons}
     metric, *more = measures(cfg)
     values = {name: heldout_values(results, k, metric) for name, k in ks.items()}
     h = {name: _mean_ci(v) for name, v in values.items()}
@@ -118,7 +150,11 @@ def summarize(results: pd.DataFrame, cfg) -> dict:
         "objective": cfg.objective, "optimizer": "cma" if cfg.optimizer == "cma" else f"optuna-{cfg.sampler}",
         "unit": ("success rate of the walk search (higher is better; distance in m)" if cfg.objective == "walk"
                  else f"rad: RMSE of the attempt, mean over runs and {joints_words(results)} (lower is better)"),
-        "best": {k: best[k] for k in ("stiffness", "generation", "training_mean")},
+        "best": {k: best[k] for k in ("stiffness", "generation", "training_mean", "rescore_mean")},
+        "rescore": {"runs": int(cfg.rescore_runs),
+                    "seeds": "the same fresh seeds for every candidate: none of a generation's, none held out",
+                    "candidates": [{k: c[k] for k in ("generation", "stiffness", "training_mean", "rescore_mean")}
+                                   for c in rescored(results)]},
         "heldout": {"runs": int(cfg.heldout_runs), **h,
                     "best_minus_grid_best": _diff(values["best"], values["grid_best"]),
                     "best_minus_k0": _diff(values["best"], values["k0"]),
@@ -253,10 +289,22 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
         higher = metric != "rmse"
         lines += ["", f"In {words}, {_verdict('the best uniform K', h[f'best_minus_grid_best{suffix}'], higher)}, "
                   f"and {_verdict('K = 0', h[f'best_minus_k0{suffix}'], higher)}.", ""]
-    lines += [
+    r = summary["rescore"]
+    lines += ["## Re-scoring the best of each generation", "",
+              f"Each generation's best was measured on that generation's {cfg.runs} seeds, some easier than "
+              f"others. Before the held-out test, the best of each generation was scored again on the same "
+              f"{r['runs']} fresh seeds (none of a generation's, none held out); the lowest of these is the best "
+              "candidate.", ""]
+    lines += md_table(["generation", "K (N/m)", f"{label}, its generation's seeds",
+                       f"{label}, the {r['runs']} shared seeds", ""],
+                      [[c["generation"], condition(c["stiffness"]).removeprefix("K="), num(c["training_mean"]),
+                        num(c["rescore_mean"]), "best" if c["stiffness"] == b["stiffness"] else ""]
+                       for c in r["candidates"]])
+    lines += ["",
               f"The best candidate was found in generation {b['generation']} with a training objective of "
-              f"{num(b['training_mean'])} (on that generation's {cfg.runs} seeds: selected as the lowest of "
-              "many noisy estimates, so optimistic; the held-out value is the one to compare).", "",
+              f"{num(b['training_mean'])} and re-scored at {num(b['rescore_mean'])} (chosen as the lowest of "
+              f"{len(r['candidates'])} noisy estimates, so still optimistic; the held-out value is the one to "
+              "compare).", "",
               f"## The uniform grid on the training seeds ({summary['grid']['runs']} runs: generation 0's seeds)", ""]
     lines += md_table(["K (N/m)", label], [[k, num(v)] for k, v in summary["grid"]["objective"].items()])
     lines += ["", "## Generations", ""]
@@ -270,8 +318,10 @@ def write_report(out: Path, results: pd.DataFrame, summary: dict, timing: dict, 
                       rows)
     lines += ["", "(physics: babbling and the attempts, all of the generation's runs in one batched simulation; "
               "training: the ensemble fit of their inverse maps; generation 0 also scores the grid"
-              + (f"; the held-out batch: physics {timing['heldout']['physics_s']:.1f} s, training "
-                 f"{timing['heldout']['training_s']:.1f} s" if "heldout" in timing else "") + ".)", "",
+              + "".join(f"; the {words} batch: physics {timing[key]['physics_s']:.1f} s, training "
+                        f"{timing[key]['training_s']:.1f} s" for key, words in (("rescore", "re-scoring"),
+                                                                                ("heldout", "held-out"))
+                        if key in timing) + ".)", "",
               "## Figures", "", "- `best_so_far.png`: each candidate's objective and the best so far, against "
               "evaluations", "- `candidates.png`: the candidates in K space (pairs of tendons), coloured by "
               "objective", "- `heldout.png`: the held-out comparison (grey: one line per held-out run)", ""]
