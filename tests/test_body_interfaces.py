@@ -173,3 +173,23 @@ def test_ppo_on_a_tracking_task_of_another_body_sees_its_joints_and_target_and_g
     np.testing.assert_allclose(obs[:, 2].numpy(), targets.sinusoids([[-1.0, 1.0]], 64, 0.01)[:, 0], rtol=1e-6)
     with pytest.raises(Exception, match="^task=locomotion is the leg's; body=mjcf runs task=cyclical or p2p$"):
         train.validate(config("algo=ppo", "body=mjcf", f"body.path={MJCF}"))
+
+
+def test_sac_on_a_tracking_task_of_another_body_reports_its_rmse_against_holding_still(tmp_path):
+    """A tiny SAC run on the MJCF body's cyclical task ends with one deterministic episode:
+    its return, the RMSE per joint of the reached postures, and that of holding qpos0 = 0."""
+    from tendon_rl import train
+
+    cfg = config("algo=sac", "body=mjcf", f"body.path={MJCF}", "task=cyclical", "stiffness=100", f"out={tmp_path}",
+                 "algo.total_frames=200", "algo.frames_per_batch=100", "algo.init_random_frames=100",
+                 "algo.batch_size=32", "algo.hidden=[16,16]")
+    record = train.run(cfg, tmp_path / "run")
+    # holding 0 on the 0.8 rad, 0.7 Hz sinusoid of the 30 s episode, its last 75 %
+    t = np.arange(3000) * 0.01
+    want = np.sqrt(np.mean((0.8 * np.sin(2 * np.pi * 0.7 * t[750:])) ** 2))
+    assert record["baseline_rmse"] == {"hinge": pytest.approx(want, rel=1e-6), "mean": pytest.approx(want, rel=1e-6)}
+    rmse = record["eval_rmse"]["hinge"]
+    assert record["eval_rmse"]["mean"] == rmse and 0 < rmse < 2
+    # its return sums minus the squared error of every step, the last 75 % of which the RMSE holds
+    assert -record["eval_return"] >= 2250 * rmse**2 * (1 - 1e-6)
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["eval_rmse"] == record["eval_rmse"]

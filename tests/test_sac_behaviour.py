@@ -58,7 +58,7 @@ def test_a_short_seeded_sac_run_learns_an_easy_task():
                   total_frames=8 * 512, frames_per_batch=512, init_random_frames=512, utd_ratio=0.2)
     env = TransformedEnv(OneStep(seed=0), RewardSum())
     with single_threaded():  # as run() trains
-        metrics = train(env, a, NullLogger())
+        _, metrics = train(env, a, NullLogger())
     # Every step ends an episode; 102 gradient steps after each batch, from the first on (512 random frames).
     assert metrics["episodes"] == 8 * 512 and metrics["gradient_steps"] == 8 * round(512 * 0.2)
     assert metrics["diverged_episodes"] == 0

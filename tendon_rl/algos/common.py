@@ -1,6 +1,7 @@
 """What every algorithm's run shares around the algorithm itself: where its metrics go
-(:func:`logger`: wandb, or nowhere), its episodes' returns (:class:`Episodes`), and
-torch on one thread (:func:`single_threaded`)."""
+(:func:`logger`: wandb, or nowhere), its episodes' returns (:class:`Episodes`), torch on
+one thread (:func:`single_threaded`), and the evaluation episode of a tracking task
+(:func:`tracking_evaluation`)."""
 
 from __future__ import annotations
 
@@ -123,3 +124,24 @@ def body_options(cfg: DictConfig) -> dict:
     build exactly what they did before bodies; ``{"body": Body}`` for another."""
     body = body_of(cfg.body)
     return {} if body.is_leg else {"body": body}
+
+
+def tracking_evaluation(env, policy) -> dict:
+    """One deterministic episode of ``policy`` on the tracking task of ``env`` (a TorchRL env
+    over :class:`~tendon_rl.envs.batched.BatchedTendonEnv`; its simulation 0): the episode's
+    return, and the RMSE per joint (named by the body's joints, ignoring the first 25 %, as
+    G2P's) of the achieved postures and of holding the initial posture, on the same target."""
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from tendon_rl import targets
+
+    base = env.base_env if hasattr(env, "base_env") else env
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.rollout(base.task.time_limit, policy, break_when_any_done=False)
+    q = td["next", "joint_pos"][0].numpy().astype(np.float64)
+    goal = td["target"][0].numpy().astype(np.float64)  # the posture wanted after each step
+    q0 = np.broadcast_to(base.model.qpos0[base.layout.leg], goal.shape)
+    out = {"eval_return": float(td["next", "reward"][0].sum())}
+    for key, err in (("eval_rmse", targets.rmse(goal, q)), ("baseline_rmse", targets.rmse(goal, q0))):
+        out[key] = {j: float(e) for j, e in zip(base.layout.joints, err)} | {"mean": float(err.mean())}
+    return out

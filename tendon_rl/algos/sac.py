@@ -31,10 +31,11 @@ from torchrl.objectives import SACLoss, SoftUpdate
 from tqdm import tqdm
 
 from tendon_rl import seeding
-from tendon_rl.algos.common import body_options, logger, single_threaded
+from tendon_rl.algos.common import body_options, logger, single_threaded, tracking_evaluation
 from tendon_rl.algos.configs import SACConfig  # noqa: F401  (its options; registered in tendon_rl.algos)
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.envs import make_env
+from tendon_rl.envs.tasks import Tracking
 
 # Observation entries the policy sees: the chassis and joints where the body has a
 # chassis (locomotion, walk), else the joints, tendons and muscle activations.
@@ -95,11 +96,17 @@ def _train(cfg: DictConfig, log) -> dict:
                     **cfg.model, **body_options(cfg))
     keys = observation_keys(base)
     env = TransformedEnv(base, Compose(CatTensors(keys, "observation", sort=False), RewardSum()))
-    return train(env, a, log, desc=f"sac on {cfg.task}")
+    actor, metrics = train(env, a, log, desc=f"sac on {cfg.task}")
+    if isinstance(base.task, Tracking):  # how well it tracks, against holding still
+        # (keeping the joints and target, which the training env's CatTensors consumes)
+        seen = TransformedEnv(base, CatTensors(keys, "observation", sort=False, del_keys=False))
+        metrics |= tracking_evaluation(seen, actor)
+    return metrics
 
 
-def train(env, a, log, desc: str = "sac") -> dict:
-    """SAC on ``env`` with the options ``a`` (:class:`SACConfig`), from torch's global generator.
+def train(env, a, log, desc: str = "sac") -> tuple[ProbabilisticActor, dict]:
+    """SAC on ``env`` with the options ``a`` (:class:`SACConfig`), from torch's global generator:
+    the trained actor and the run's metrics.
 
     ``env``: a TorchRL env with an ``observation`` entry, ``("next", "diverged")`` beside its
     reward and ``RewardSum``'s ``episode_reward``. Its own module so that a test can train on
@@ -155,7 +162,7 @@ def train(env, a, log, desc: str = "sac") -> dict:
     tail = returns[-LAST_EPISODES:]
     losses = {k: None if last is None else _finite(last[k])
               for k in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha", "entropy")}
-    return {
+    return actor, {
         "episodes": len(returns),
         "episode_return_mean": float(np.mean(tail)) if tail else None,
         "diverged_episodes": diverged,

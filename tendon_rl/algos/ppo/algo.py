@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tendon_rl.algos.common import body_options, logger
+from tendon_rl.algos.common import body_options, logger, tracking_evaluation
 from tendon_rl.algos.ppo.trainer import PPO
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.files import write_figure
@@ -98,27 +98,16 @@ def _tracking(cfg, run_dir: Path, k, name: str, began: float) -> dict:
     minus the squared joint-angle error of each step), then one deterministic episode,
     whose RMSE per joint (ignoring its first 25 %, as G2P's) and that of holding the
     initial posture on the same target are recorded."""
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-    from tendon_rl import targets
-
     with logger(cfg, run_dir, name=f"ppo_{cfg.task}_k{name}_s{cfg.seed}") as log:
         ppo = PPO(cfg.algo, [k], [cfg.seed], task=cfg.task, **cfg.model, **body_options(cfg))
         returns = ppo.train(log=lambda update, logs: log.log(logs, step=update), checkpoint=run_dir / "checkpoint.pt",
                             checkpoint_every_s=cfg.checkpoint_s)[0]
-        base = ppo.env.base_env
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            td = ppo.env.rollout(base.task.time_limit, ppo.actor, break_when_any_done=False)
-        q = td["next", "joint_pos"][0].numpy().astype(np.float64)
-        goal = td["target"][0].numpy().astype(np.float64)  # the posture wanted after each step
-        q0 = np.broadcast_to(base.model.qpos0[base.layout.leg], goal.shape)
-        joints = base.layout.joints
+        ev = tracking_evaluation(ppo.env, ppo.actor)
         metrics = {"episodes": len(returns), "episode_return": [float(r) for r in returns],
                    "final_return": float(returns[-1]) if returns else None,
-                   "eval_return": float(td["next", "reward"][0].sum()),
-                   "diverged_episodes": int(sum(ppo.episodes.diverged[0]))}
-        for key, err in (("eval_rmse", targets.rmse(goal, q)), ("baseline_rmse", targets.rmse(goal, q0))):
-            metrics[key] = {j: float(e) for j, e in zip(joints, err)} | {"mean": float(err.mean())}
+                   "eval_return": ev["eval_return"],
+                   "diverged_episodes": int(sum(ppo.episodes.diverged[0])),
+                   "eval_rmse": ev["eval_rmse"], "baseline_rmse": ev["baseline_rmse"]}
         log.summary({"eval/rmse": metrics["eval_rmse"]["mean"]})
     metrics["seconds"] = ppo.seconds_before + time.perf_counter() - began
     return metrics
