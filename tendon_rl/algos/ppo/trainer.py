@@ -192,8 +192,10 @@ class PPO:
                     log(update, logs)
                 bar.update(frames)
                 last = [r[-1] for r in self.episodes.returns if r]
-                if last:  # the runs' latest episodes, in metres
+                if last and self.task == "locomotion":  # the runs' latest episodes, in metres
                     bar.set_postfix(displacement=f"{np.mean(last) * self.control_dt:.2f} m")
+                elif last:  # a tracking task's return: minus the squared errors of its steps
+                    bar.set_postfix(episode_return=f"{np.mean(last):.4g}")
                 if checkpoint is not None and (interrupted() or time.perf_counter() - saved >= every_s):
                     save(update + 1)
                     saved = time.perf_counter()
