@@ -193,3 +193,16 @@ def test_sac_on_a_tracking_task_of_another_body_reports_its_rmse_against_holding
     # its return sums minus the squared error of every step, the last 75 % of which the RMSE holds
     assert -record["eval_return"] >= 2250 * rmse**2 * (1 - 1e-6)
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["eval_rmse"] == record["eval_rmse"]
+    # The episode's recording, as G2P's attempts': its joint and target give the RMSE, its rewards the return.
+    from tendon_rl.recording import read_scalars
+
+    path = tmp_path / "run" / "eval_episode.rrd"
+    times, q = read_scalars(path, "joints/hinge/achieved")
+    goal = read_scalars(path, "joints/hinge/target")[1]
+    np.testing.assert_allclose(times, t, atol=1e-9)
+    np.testing.assert_allclose(goal, 0.8 * np.sin(2 * np.pi * 0.7 * t), atol=1e-6)
+    assert np.sqrt(np.mean((q[750:] - goal[750:]) ** 2)) == pytest.approx(rmse, rel=1e-5)
+    assert read_scalars(path, "scalars/reward")[1].sum() == pytest.approx(record["eval_return"], rel=1e-5)
+    for actuator in ("pull_front", "pull_back"):
+        control = read_scalars(path, f"actuators/control/{actuator}")[1]
+        assert control.min() >= -1 and control.max() <= 0

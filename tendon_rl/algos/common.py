@@ -126,11 +126,12 @@ def body_options(cfg: DictConfig) -> dict:
     return {} if body.is_leg else {"body": body}
 
 
-def tracking_evaluation(env, policy) -> dict:
+def tracking_evaluation(env, policy, record: Path | None = None, name: str = "tendon_rl") -> dict:
     """One deterministic episode of ``policy`` on the tracking task of ``env`` (a TorchRL env
     over :class:`~tendon_rl.envs.batched.BatchedTendonEnv`; its simulation 0): the episode's
     return, and the RMSE per joint (named by the body's joints, ignoring the first 25 %, as
-    G2P's) of the achieved postures and of holding the initial posture, on the same target."""
+    G2P's) of the achieved postures and of holding the initial posture, on the same target.
+    ``record``: also write the episode there as a rerun recording (G2P's attempts' series)."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from tendon_rl import targets
@@ -141,6 +142,18 @@ def tracking_evaluation(env, policy) -> dict:
     q = td["next", "joint_pos"][0].numpy().astype(np.float64)
     goal = td["target"][0].numpy().astype(np.float64)  # the posture wanted after each step
     q0 = np.broadcast_to(base.model.qpos0[base.layout.leg], goal.shape)
+    if record is not None:
+        from tendon_rl.recording import record_trajectory
+
+        qpos = np.tile(base.model.qpos0, (len(q), 1))
+        qpos[:, base.layout.leg] = q  # (the joints not tracked: the reference posture)
+        nxt = td["next"][0]
+        extras = {k: nxt[k].numpy() for k in ("muscle_force", "spring_force", "elastic_energy")}
+        record_trajectory(record, base.model, qpos, dt=base.control_dt, body=base.body, target=goal,
+                          activation=nxt["activation"].numpy(), control=np.clip(td["action"][0].numpy(), *base.layout.ctrlrange.T),
+                          tendon_length=nxt["tendon_length"].numpy(), tendon_force=nxt["tendon_force"].numpy(),
+                          name=name, extra_scalars=extras | {"reward": nxt["reward"][:, 0].numpy()},
+                          extra_names={k: [f"{k} {t}" for t in base.layout.tendon_names] for k in extras})
     out = {"eval_return": float(td["next", "reward"][0].sum())}
     for key, err in (("eval_rmse", targets.rmse(goal, q)), ("baseline_rmse", targets.rmse(goal, q0))):
         out[key] = {j: float(e) for j, e in zip(base.layout.joints, err)} | {"mean": float(err.mean())}

@@ -80,12 +80,12 @@ def _finite(x) -> float | None:
 def run(cfg: DictConfig, run_dir: Path) -> dict:
     name = f"sac_{cfg.task}_k{stiffness_text(cfg.stiffness)}_s{cfg.seed}"
     with single_threaded(), logger(cfg, run_dir, name=name) as log:
-        metrics = _train(cfg, log)
+        metrics = _train(cfg, log, run_dir)
         log.summary({f"eval/{k}": v for k, v in metrics.items() if v is not None})
         return metrics
 
 
-def _train(cfg: DictConfig, log) -> dict:
+def _train(cfg: DictConfig, log, run_dir: Path) -> dict:
     a = cfg.algo
     rng = seeding.generators(cfg.seed, 1, seeding.POLICY)[0]
     # Network init, action sampling, random frames and buffer sampling use torch's global generator.
@@ -100,7 +100,8 @@ def _train(cfg: DictConfig, log) -> dict:
     if isinstance(base.task, Tracking):  # how well it tracks, against holding still
         # (keeping the joints and target, which the training env's CatTensors consumes)
         seen = TransformedEnv(base, CatTensors(keys, "observation", sort=False, del_keys=False))
-        metrics |= tracking_evaluation(seen, actor)
+        metrics |= tracking_evaluation(seen, actor, record=run_dir / "eval_episode.rrd",
+                                       name=f"tendon_rl_sac_{cfg.task}_k{stiffness_text(cfg.stiffness)}_s{cfg.seed}")
     return metrics
 
 

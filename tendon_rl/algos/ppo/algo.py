@@ -102,7 +102,8 @@ def _tracking(cfg, run_dir: Path, k, name: str, began: float) -> dict:
         ppo = PPO(cfg.algo, [k], [cfg.seed], task=cfg.task, **cfg.model, **body_options(cfg))
         returns = ppo.train(log=lambda update, logs: log.log(logs, step=update), checkpoint=run_dir / "checkpoint.pt",
                             checkpoint_every_s=cfg.checkpoint_s)[0]
-        ev = tracking_evaluation(ppo.env, ppo.actor)
+        ev = tracking_evaluation(ppo.env, ppo.actor, record=run_dir / "eval_episode.rrd",
+                                 name=f"tendon_rl_ppo_{cfg.task}_k{name}_s{cfg.seed}")
         metrics = {"episodes": len(returns), "episode_return": [float(r) for r in returns],
                    "final_return": float(returns[-1]) if returns else None,
                    "eval_return": ev["eval_return"],
