@@ -110,6 +110,40 @@ def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
     assert not np.allclose(returns[0], returns[2])  # the runs really differ
 
 
+def test_groups_of_runs_updated_on_threads_change_no_number_and_share_one_checkpoint(tmp_path):
+    """Four runs in groups of 1, 2 and 1, updated at once on threads: returns and every run's
+    parameters equal one group's, bit for bit; a checkpoint written by one grouping (after
+    its first update, mid-training) resumes in the other to the same end (Adam's step counts
+    included: each group's must be its own)."""
+    cfg = PPOConfig(total_steps=384, rollout=128)  # 3 updates
+    ks, seeds = [0.0, 5000.0, 20000.0, 10000.0], [0, 1, 2, 3]
+    one = PPO(cfg, ks, seeds, groups=1)
+    returns = one.train(progress=False)
+    three = PPO(cfg, ks, seeds, groups=3)
+    assert [rows.stop - rows.start for rows in three.groups] == [1, 2, 1]
+    assert three.train(progress=False) == returns
+    for p, q in zip(one.run_parameters(), three.run_parameters()):
+        assert torch.equal(p, q)
+    with pytest.raises(AttributeError, match="3 groups"):
+        three.actor
+
+    def stop(update, logs):
+        if update == 1:
+            raise KeyboardInterrupt
+
+    for first, then in ((1, 3), (3, 1)):
+        ckpt = tmp_path / f"from-{first}.pt"
+        with pytest.raises(KeyboardInterrupt):
+            PPO(cfg, ks, seeds, groups=first).train(progress=False, log=stop, checkpoint=ckpt, checkpoint_every_s=0)
+        assert torch.load(ckpt, weights_only=False)["update"] == 1
+        resumed = PPO(cfg, ks, seeds, groups=then)
+        assert resumed.train(progress=False, checkpoint=ckpt) == returns
+        for p, q in zip(one.run_parameters(), resumed.run_parameters()):
+            assert torch.equal(p, q)
+    with pytest.raises(ValueError, match=r"groups must be between 1 and the number of runs \(4\); got 5"):
+        PPO(cfg, ks, seeds, groups=5)
+
+
 def test_the_trainers_rollouts_are_torchrls_collector_over_the_actor_bit_for_bit():
     """The trainer's own step loop gives the batches TorchRL's Collector gives over the
     ProbabilisticActor with the same noise streams, across episodes' ends mid-rollout

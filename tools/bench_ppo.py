@@ -10,7 +10,10 @@ measured in the same run (so that the load of a shared machine falls on both sid
 - ``--runs N`` (any N; the study's is 450): against raw ``mujoco.batch`` stepping of the
   same N gantry simulations (their K, the task's 5 physics steps per control step, the
   trainer's threads, random activations), measured before and after the training:
-  ``physics fraction@N: X`` (ours / raw; 1 would be physics alone). Then the process's
+  ``physics fraction@N: X`` (ours / raw; 1 would be physics alone), the time per frame of
+  collection and update, and ``physics fraction bound@N``: the fraction if all of this
+  work (the physics' CPU time on one thread, the rest of the collection, the update) were
+  packed onto the machine's cores without a gap, the most any schedule of it can reach. Then the process's
   peak memory, ``peak memory@N: X GB``, and a check that the batch did not change a
   run: the run in the middle trained alone for the same steps, ``run i alone == in the
   batch of N: True``.
@@ -42,19 +45,27 @@ def members(runs: int) -> tuple[list[float], list[int]]:
 
 
 def ours(runs: int, steps: int):
-    """Frames per second of the batched trainer on ``runs`` runs of ``steps`` steps, and the trainer."""
+    """Frames per second of the batched trainer on ``runs`` runs of ``steps`` steps, and the
+    trainer, with ``ppo.phases``: its seconds collecting and updating."""
     from tendon_rl.algos.ppo import PPO, PPOConfig
 
     ks, seeds = members(runs)
     ppo = PPO(PPOConfig(total_steps=steps), ks, seeds)
+    ppo.phases = {"collect": 0.0, "update": 0.0}
+
+    def log(update, logs):
+        for k in ppo.phases:
+            ppo.phases[k] += logs[f"time/{k}"]
+
     t = time.perf_counter()
-    ppo.train(progress=False)
+    ppo.train(progress=False, log=log)
     return runs * ppo.updates * ppo.cfg.rollout / (time.perf_counter() - t), ppo
 
 
-def raw(runs: int, control_steps: int) -> float:
+def raw(runs: int, control_steps: int, nthread: int | None = None) -> float:
     """Frames (control steps) per second of raw mujoco.batch stepping of the trainer's
-    simulations: the gantry at each run's K, 5 physics steps per frame, the same threads."""
+    simulations: the gantry at each run's K, 5 physics steps per frame, the same threads
+    (or ``nthread``)."""
     import numpy as np
     from mujoco import batch as mjbatch
 
@@ -63,7 +74,7 @@ def raw(runs: int, control_steps: int) -> float:
 
     env = make_env("locomotion", stiffness=members(runs)[0], num_envs=runs, seed=0)  # its K, its threads
     task = get_task("locomotion")
-    sim = mjbatch.Batch(make_model(task.variant, 0.0), runs, nthread=env.sim.nthread, persistent=True)
+    sim = mjbatch.Batch(make_model(task.variant, 0.0), runs, nthread=nthread or env.sim.nthread, persistent=True)
     sim.expand("tendon_stiffness")[:, :3] = env.tendon_stiffness
     sim.state[:] = env.sim.state  # the episodes' noised starts
     ctrl = sim.bind("ctrl")
@@ -110,6 +121,18 @@ def physics_fraction(runs: int, steps: int) -> tuple[float, object]:
     print(f"tendon_rl batched: {fps:8.0f} frames/s; raw mujoco.batch: {base:8.0f} frames/s "
           f"({before:.0f} before, {after:.0f} after)")
     print(f"physics fraction@{runs}: {fps / base:.3f}")
+    # Where the time goes, per frame, and the most this machine's cores could give with this
+    # work: the physics' CPU time (stepping on one thread), the collection's own time beyond
+    # the physics and the update's, all packed onto the cores without a gap.
+    frames = runs * ppo.updates * ppo.cfg.rollout
+    collect, update = (ppo.phases[k] / frames * 1e6 for k in ("collect", "update"))
+    physics, physics_cpu = 1e6 / base, 1e6 / raw(runs, control_steps, nthread=1)
+    cores = os.cpu_count() or 1
+    packed = (physics_cpu + max(collect - physics, 0.0) + update) / cores
+    print(f"update groups (threads)@{runs}: {len(ppo.learners)}")
+    print(f"per frame@{runs}: collect {collect:.1f} us (physics {physics:.1f} us on {ppo.env.base_env.sim.nthread} "
+          f"threads, {physics_cpu:.1f} us on one), update {update:.1f} us")
+    print(f"physics fraction bound@{runs} ({cores} cores, all work packed): {physics / max(packed, physics):.3f}")
     return fps, ppo
 
 
@@ -124,7 +147,7 @@ def same_alone(ppo, steps: int) -> None:
     alone = PPO(PPOConfig(total_steps=steps), [ks[i]], [seeds[i]])
     returns = alone.train(progress=False)
     same = returns[0] == ppo.episodes.returns[i] and all(torch.equal(p[i], q[0])
-                                                         for p, q in zip(ppo.params, alone.params))
+                                                         for p, q in zip(ppo.run_parameters(), alone.run_parameters()))
     print(f"run {i} alone == in the batch of {ppo.runs}: {same}")
 
 

@@ -55,8 +55,8 @@ def _m(name, file, old, new, tests, k=None):
 
 MUTANTS = [
     # The twelve of issue 9.
-    _m("gae_lambda_is_gamma", "tendon_rl/algos/ppo/trainer.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO, PPO_K),
-    _m("value_clip_off", "tendon_rl/algos/ppo/trainer.py", "clip_value=True,", "clip_value=False,", PPO, PPO_K),
+    _m("gae_lambda_is_gamma", "tendon_rl/algos/ppo/learner.py", "lmbda=cfg.lmbda,", "lmbda=cfg.gamma,", PPO, PPO_K),
+    _m("value_clip_off", "tendon_rl/algos/ppo/learner.py", "clip_value=True,", "clip_value=False,", PPO, PPO_K),
     _m("map_ignores_an_input", "tendon_rl/algos/ensemble.py", "x = x.reshape(shape[0], -1, shape[-1])\n",
        "x = x.reshape(shape[0], -1, shape[-1]) * (torch.arange(shape[-1]) != 5 if shape[-1] == 6 else 1)\n",
        G2P, "inverse_map or input or held_out or refinement"),
@@ -90,13 +90,13 @@ MUTANTS = [
     _m("sigmoid_rounds_by_position", "tendon_rl/algos/ensemble.py", '"sigmoid": _Sigmoid.apply',
        '"sigmoid": torch.sigmoid', ("tests/test_g2p.py", "tests/test_determinism.py",
                                     "tests/test_batch_independence.py"), "alone"),
-    _m("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo/trainer.py", "entropy_coeff=cfg.entropy,",
+    _m("entropy_bonus_sign_flipped", "tendon_rl/algos/ppo/learner.py", "entropy_coeff=cfg.entropy,",
        "entropy_coeff=-cfg.entropy,", PPO, PPO_K),
-    _m("value_coefficient_ignored", "tendon_rl/algos/ppo/trainer.py", "critic_coeff=cfg.value_coef * 0.5,",
+    _m("value_coefficient_ignored", "tendon_rl/algos/ppo/learner.py", "critic_coeff=cfg.value_coef * 0.5,",
        "critic_coeff=cfg.value_coef,", PPO, PPO_K),
-    _m("advantages_not_centred", "tendon_rl/algos/ppo/trainer.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
+    _m("advantages_not_centred", "tendon_rl/algos/ppo/learner.py", 'mb["advantage"] = (adv - adv.mean(1, keepdim=True))',
        'mb["advantage"] = (adv - 0 * adv.mean(1, keepdim=True))', PPO, PPO_K),
-    _m("ppo_update_never_steps", "tendon_rl/algos/ppo/trainer.py", "                self.optimizer.step()\n",
+    _m("ppo_update_never_steps", "tendon_rl/algos/ppo/learner.py", "                self.optimizer.step()\n",
        "                pass\n", PPO, PPO_K),
     _m("sac_networks_never_step", "tendon_rl/algos/sac.py", "for opt in optimisers:", "for opt in optimisers[2:]:",
        ("tests/test_algorithms.py", "tests/test_sac_behaviour.py"), "sac"),
@@ -122,7 +122,7 @@ MUTANTS = [
        CLAIMS, "claim"),
     _m("claim4_rate_at_the_minimum_fails", "tendon_rl/report/locomotion_g2p.py", "below = [k for k in ks[:-1] if rate[k] < min_rate]",
        "below = [k for k in ks[:-1] if rate[k] <= min_rate]", CLAIMS, "claim"),
-    _m("value_clip_not_annealed", "tendon_rl/algos/ppo/trainer.py", "self.loss.clip_value.fill_(self.cfg.clip * frac)",
+    _m("value_clip_not_annealed", "tendon_rl/algos/ppo/learner.py", "self.loss.clip_value.fill_(self.cfg.clip * frac)",
        "self.loss.clip_value.fill_(self.cfg.clip)", PPO, PPO_K),
 ]
 

@@ -28,12 +28,54 @@ def identity(ppo) -> dict:
                          "stiffness": ppo.env.base_env.stiffness.tolist()})
 
 
+# A checkpoint holds every run's state as one batch of runs, whatever the groups of the PPO
+# that wrote it: each tensor's first dimension is the run (Adam's step counts are shared),
+# so one written with any grouping resumes in any other.
+
+def _join(parts: list[dict]) -> dict:
+    """State dicts of consecutive groups (tensors ``[runs of the group, ...]``) as one."""
+    out = {}
+    for key, first in parts[0].items():
+        if isinstance(first, dict):
+            out[key] = _join([p[key] for p in parts])
+        elif isinstance(first, torch.Tensor) and first.dim():
+            out[key] = torch.cat([p[key] for p in parts])
+        elif isinstance(first, list) and key == "generators":
+            out[key] = [g for p in parts for g in p[key]]
+        else:  # shared by all runs: Adam's step, its hyperparameters, the noise's position
+            out[key] = first
+    return out
+
+
+def _split(state: dict, groups: list[slice]) -> list[dict]:
+    """:func:`_join` undone: the part of ``state`` of each group of runs."""
+    parts = [{} for _ in groups]
+    for key, value in state.items():
+        if isinstance(value, dict):
+            for part, sub in zip(parts, _split(value, groups)):
+                part[key] = sub
+        else:
+            for part, rows in zip(parts, groups):
+                cut = (isinstance(value, torch.Tensor) and value.dim()) or (isinstance(value, list) and key == "generators")
+                # A shared tensor (Adam's step) is copied: each group's Adam counts its own, in place.
+                part[key] = value[rows] if cut else value.clone() if isinstance(value, torch.Tensor) else value
+    return parts
+
+
+def _optimizer(parts: list[dict]) -> dict:
+    # Adam's per-parameter state is keyed by parameter index: the same in every group.
+    return {"state": _join([p["state"] for p in parts]), "param_groups": parts[0]["param_groups"]}
+
+
 def state_dict(ppo, update: int, seconds: float) -> dict:
     """Everything a resumed run needs, after ``update`` updates and ``seconds`` of training."""
+    learners = ppo.learners
     return {"format": FORMAT, "identity": identity(ppo), "update": update, "seconds": seconds,
-            "actor": ppo.actor.state_dict(), "critic": ppo.critic.state_dict(),
-            "optimizer": ppo.optimizer.state_dict(), "noise": ppo.noise.state_dict(),
-            "shuffle": [g.get_state() for g in ppo.generators["shuffle"]],
+            "actor": _join([lr.actor.state_dict() for lr in learners]),
+            "critic": _join([lr.critic.state_dict() for lr in learners]),
+            "optimizer": _optimizer([lr.optimizer.state_dict() for lr in learners]),
+            "noise": _join([lr.noise.state_dict() for lr in learners]),
+            "shuffle": [g.get_state() for lr in learners for g in lr.shuffle],
             "env": ppo.env.base_env.get_state(), "episodes": ppo.episodes.state_dict()}
 
 
@@ -63,11 +105,16 @@ def load(ppo, path: Path) -> dict:
 def restore(ppo, state: dict) -> None:
     """Set ``ppo``'s networks, Adam, random streams and returns so far from ``state``
     (the simulations' state, ``state["env"]``, is the caller's: see :meth:`PPO.train`)."""
-    ppo.actor.load_state_dict(state["actor"])
-    ppo.critic.load_state_dict(state["critic"])
-    ppo.optimizer.load_state_dict(state["optimizer"])
-    ppo.noise.load_state_dict(state["noise"])
-    for g, st in zip(ppo.generators["shuffle"], state["shuffle"]):
+    groups = ppo.groups
+    opt = state["optimizer"]
+    parts = zip(ppo.learners, _split(state["actor"], groups), _split(state["critic"], groups),
+                _split(opt["state"], groups), _split(state["noise"], groups))
+    for lr, actor, critic, adam, noise in parts:
+        lr.actor.load_state_dict(actor)
+        lr.critic.load_state_dict(critic)
+        lr.optimizer.load_state_dict({"state": adam, "param_groups": opt["param_groups"]})
+        lr.noise.load_state_dict(noise)
+    for g, st in zip([g for lr in ppo.learners for g in lr.shuffle], state["shuffle"]):
         g.set_state(st)
     episodes = state["episodes"]
     if not isinstance(episodes, dict):  # written before episodes knew divergence: the returns alone

@@ -23,13 +23,26 @@ from tendon_rl.envs import tasks as T
 
 
 class Rollouts:
-    """Rollouts of ``env``'s simulations (one per run) under the actor (``mlp`` -> loc,
-    ``scale``, noise from ``noise``), observing ``keys`` concatenated in that order."""
+    """Rollouts of ``env``'s simulations (one per run) under the actors of the groups of
+    runs ``policies``: (the group's rows, its ``mlp`` -> loc, its ``scale``, its noise
+    stream) each, together covering the runs in order; observing ``keys`` concatenated
+    in that order."""
 
-    def __init__(self, env, mlp: EnsembleMLP, scale: StateIndependentScale, noise: NoiseStream,
+    def __init__(self, env, policies: list[tuple[slice, EnsembleMLP, StateIndependentScale, NoiseStream]],
                  keys: tuple[str, ...]):
-        self.env, self.mlp, self.scale, self.noise, self.keys = env, mlp, scale, noise, keys
+        self.env, self.policies, self.keys = env, policies, keys
         self.obs = None
+
+    def _act(self, obs: np.ndarray, nets: list) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every run's mean action and sampled action for observations ``obs`` ``[R, n]``."""
+        means, actions = [], []
+        for (rows, mlp, _, noise), (layers, std) in zip(self.policies, nets):
+            mean = _forward(mlp, layers, torch.from_numpy(obs[rows]))
+            means.append(mean)
+            actions.append(mean + std * noise(mean.shape))
+        if len(means) == 1:
+            return means[0], actions[0]
+        return torch.cat(means), torch.cat(actions)
 
     def _observation(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         # float64 -> float32 rounds each value as the env's TensorDict does, then CatTensors
@@ -56,12 +69,14 @@ class Rollouts:
         reward = np.empty((R, steps, 1), np.float32)
         done = np.empty((R, steps, 3), bool)  # done, terminated, truncated
         with torch.no_grad():
-            std = self.scale.log_std.exp()  # the parameters hold still during a rollout
-            layers = [(w.detach(), b.detach()) for w, b in zip(self.mlp.weights, self.mlp.biases)]
+            # The parameters hold still during a rollout.
+            nets = [([(w.detach(), b.detach()) for w, b in zip(mlp.weights, mlp.biases)], scale.log_std.exp())
+                    for _, mlp, scale, _ in self.policies]
+            std = torch.cat([s for _, s in nets])
             for t in range(steps):
                 observation[:, t] = obs
-                mean = _forward(self.mlp, layers, torch.from_numpy(obs))
-                a = (mean + std * self.noise(mean.shape)).numpy()
+                mean, a = self._act(obs, nets)
+                a = a.numpy()
                 loc[:, t], action[:, t] = mean.numpy(), a
                 if not np.isfinite(a).all():
                     T.check_action(a, clip=True, layout=env.layout)  # raises, naming the problem

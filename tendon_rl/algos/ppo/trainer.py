@@ -4,7 +4,8 @@ A run is (stiffness, seed) with one environment, as in the published agent. All 
 step in one batched simulation; their actors and critics are ensembles (one member per
 run, :class:`~tendon_rl.algos.ensemble.EnsembleMLP`). The trainer's own step loop
 collects (:mod:`.rollout`: TorchRL's ``Collector`` over ``ProbabilisticActor``, bit for
-bit, without a TensorDict per step); TorchRL's ``GAE`` and ``ClipPPOLoss`` update. Nothing mixes runs: every loss term is summed
+bit, without a TensorDict per step); TorchRL's ``GAE`` and ``ClipPPOLoss`` update, in
+groups of runs on threads of their own (:mod:`.learner`). Nothing mixes runs: every loss term is summed
 over runs (each run's mean, as alone), advantages are normalised per run, gradient
 norms clipped per run, minibatches shuffled and actions sampled from each run's own
 stream, and Adam is elementwise, so each run learns exactly as it would alone.
@@ -13,28 +14,27 @@ stream, and Adam is elementwise, so each run learns exactly as it would alone.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import sys
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import torch
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict import TensorDict
 from torchrl.envs import CatTensors, TransformedEnv
-from torchrl.modules import ProbabilisticActor, ValueOperator
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value import GAE
 from tqdm import tqdm
 
 from tendon_rl import seeding
 from tendon_rl.algos.common import Episodes, single_threaded
 from tendon_rl.algos.configs import PPOConfig
-from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
+from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.ppo import checkpoint as checkpoint_
-from tendon_rl.algos.ppo.policy import NoiseStream, RunNormal, StateIndependentScale
+from tendon_rl.algos.ppo.learner import Learner
 from tendon_rl.algos.ppo.rollout import Rollouts
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
@@ -43,29 +43,34 @@ OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
 TRACKING_OBSERVATION = ("joint_pos", "joint_vel", "target")
 
 
-def per_run_clip_(params, max_norm: float) -> torch.Tensor:
-    """Clip each run's gradient norm (over all its parameters) to ``max_norm``; its norms ``[R]``."""
-    grads = [p.grad for p in params if p.grad is not None]
-    norms = torch.sqrt(sum(g.pow(2).reshape(g.shape[0], -1).sum(1) for g in grads))
-    factor = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-    for g in grads:
-        g.mul_(factor.reshape(-1, *[1] * (g.dim() - 1)))
-    return norms
+def default_groups(runs: int) -> int:
+    """How many groups (update threads) a batch of ``runs`` gets: one per core, each of at
+    least :data:`MIN_GROUP` runs (smaller groups gain less from a thread than it costs)."""
+    return max(1, min(os.cpu_count() or 1, runs // MIN_GROUP))
+
+
+MIN_GROUP = 32
 
 
 class PPO:
     """PPO for runs at ``stiffness`` (one per run) with ``seeds`` (one per run), on the
     ``locomotion`` task (the published agent) or a tracking task of any body
-    (``model_options``' ``body``), with its per-step reward."""
+    (``model_options``' ``body``), with its per-step reward.
 
-    def __init__(self, cfg: PPOConfig, stiffness, seeds, task: str = "locomotion", **model_options):
+    The runs are updated in ``groups`` contiguous groups at once, one thread each
+    (:mod:`.learner`; default :func:`default_groups`); the grouping changes no number."""
+
+    def __init__(self, cfg: PPOConfig, stiffness, seeds, task: str = "locomotion", groups: int | None = None,
+                 **model_options):
         from tendon_rl.envs import make_env
 
         self.cfg, self.seeds = cfg, list(seeds)
         R = self.runs = len(self.seeds)
+        groups = default_groups(R) if groups is None else groups
+        if not 1 <= groups <= R:
+            raise ValueError(f"groups must be between 1 and the number of runs ({R}); got {groups}")
         rngs = seeding.generators(self.seeds, R, seeding.POLICY)
-        self.generators = {k: [torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
-        self.noise = NoiseStream(self.generators["noise"], cfg.rollout)
+        generators = {k: [torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
         # The Gaussian policy's actions are clipped to the muscles' range on their way
         # to the simulation, as in the published agent (its log-probabilities are not).
         env = make_env(task, stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
@@ -74,75 +79,52 @@ class PPO:
         keys = OBSERVATION if task == "locomotion" else TRACKING_OBSERVATION
         self.env = TransformedEnv(env, CatTensors(list(keys), "observation", del_keys=False, sort=False))
         n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
-        sizes = [n_obs, *cfg.hidden]
-        init = self.generators["init"]
-        mlp = EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01)
-        scale = StateIndependentScale(R, n_act, cfg.log_std_init)
-        actor_net = TensorDictSequential(
-            TensorDictModule(mlp, in_keys=["observation"], out_keys=["loc"]),
-            TensorDictModule(scale, in_keys=["loc"], out_keys=["loc", "scale"]))
-        self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
-                                        distribution_kwargs={"noise": self.noise},
-                                        return_log_prob=True, spec=env.action_spec)
-        self.rollouts = Rollouts(env, mlp, scale, self.noise, keys)  # the actor, sampling
-        self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
-                                    in_keys=["observation"])
-        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
-        # Per-sample terms (reduction "none"): each run's mean, summed over runs, so every
-        # run's gradient is exactly what it would be alone. Value loss as baselines:
-        # value_coef * 0.5 * max((v - R)^2, (v_clipped - R)^2).
-        self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip, entropy_coeff=cfg.entropy,
-                                critic_coeff=cfg.value_coef * 0.5, loss_critic_type="l2", clip_value=True,
-                                normalize_advantage=False, reduction="none", functional=False)
-        self.params = list(self.actor.parameters()) + list(self.critic.parameters())
-        self.optimizer = torch.optim.Adam(self.params, lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
         self.updates = math.ceil(cfg.total_steps / cfg.rollout)
+        bounds = np.linspace(0, R, groups + 1).round().astype(int)
+        self.groups = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        # Built group after group, each run's generators draw in the same order as alone:
+        # its actor's layers, then its critic's.
+        self.learners = [Learner(cfg, {k: g[rows] for k, g in generators.items()}, n_obs, n_act,
+                                 env.action_spec, self.updates) for rows in self.groups]
+        self.rollouts = Rollouts(env, [(rows, lr.mlp, lr.scale, lr.noise) for rows, lr in zip(self.groups, self.learners)],
+                                 keys)
         self.episodes = Episodes(R)  # every run's finished episodes
         self.seconds_before = 0.0  # training seconds of the processes before a resume, up to their checkpoint
+        self._pool = None
 
-    # What the loss reads of a batch (GAE's outputs included)
-    LOSS_KEYS = ("observation", "action", "action_log_prob", "advantage", "value_target", "state_value")
+    def _one(self, name: str):
+        if len(self.learners) > 1:
+            raise AttributeError(f"PPO.{name} is a group's: this PPO has {len(self.learners)} groups "
+                                 f"(PPO.learners[g].{name}; groups=1 gives one)")
+        return getattr(self.learners[0], name)
+
+    # One group's parts, as PPO had before groups: its actor, critic, loss, GAE, Adam and parameters.
+    actor = property(lambda self: self._one("actor"))
+    critic = property(lambda self: self._one("critic"))
+    loss = property(lambda self: self._one("loss"))
+    gae = property(lambda self: self._one("gae"))
+    optimizer = property(lambda self: self._one("optimizer"))
+    params = property(lambda self: self._one("params"))
+
+    def run_parameters(self) -> list[torch.Tensor]:
+        """Every run's parameters, ``[R, ...]`` per tensor (the groups' joined; a copy)."""
+        return [torch.cat([p.detach() for p in ps]) for ps in zip(*(lr.params for lr in self.learners))]
 
     def _anneal(self, update: int) -> None:
-        # baselines' cliprange anneals both clips: the ratio's and the value's. TorchRL's
-        # clip_value is a buffer of its own, copied from clip_epsilon only when the loss
-        # is built, so it must be set here too (it stayed at 0.2 before numerics 2).
-        frac = 1.0 - update / self.updates if self.cfg.anneal else 1.0
-        for group in self.optimizer.param_groups:
-            group["lr"] = self.cfg.lr * frac
-        self.loss.clip_epsilon.fill_(self.cfg.clip * frac)
-        self.loss.clip_value.fill_(self.cfg.clip * frac)
+        for lr in self.learners:
+            lr.anneal(update)
 
     def update(self, batch: TensorDict, update: int) -> dict[str, float]:
-        """One PPO update of every run on its rollout ``[R, rollout]``."""
-        c, R = self.cfg, self.runs
-        self._anneal(update)
-        with torch.no_grad():
-            self.gae(batch)
-        n = batch.shape[1]
-        rows = torch.arange(R)[:, None]
-        data = batch.select(*self.LOSS_KEYS)
-        logs = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "grad_norm": 0.0}
-        steps = 0
-        for _ in range(c.epochs):
-            order = torch.stack([torch.randperm(n, generator=g) for g in self.generators["shuffle"]])
-            shuffled = data[rows, order]  # one gather per epoch; its minibatches are slices
-            for start in range(0, n, c.minibatch):
-                mb = shuffled[:, start:start + c.minibatch]
-                adv = mb["advantage"]
-                mb["advantage"] = (adv - adv.mean(1, keepdim=True)) / (adv.std(1, keepdim=True) + 1e-8)
-                out = self.loss(mb)
-                terms = {k: out[k].reshape(R, -1).mean(1) for k in ("loss_objective", "loss_critic", "loss_entropy")}
-                total = sum(t.sum() for t in terms.values())
-                self.optimizer.zero_grad(set_to_none=True)
-                total.backward()
-                norms = per_run_clip_(self.params, c.max_grad_norm)
-                self.optimizer.step()
-                for k, t in terms.items():
-                    logs[k] += float(t.detach().mean())
-                logs["grad_norm"] += float(norms.mean())
-                steps += 1
-        return {f"train/{k}": v / steps for k, v in logs.items()}
+        """One PPO update of every run on its rollout ``[R, rollout]``, the groups at once."""
+        if len(self.learners) == 1:
+            logs = self.learners[0].update(batch, update)
+        else:
+            work = [(lr.update, batch[rows], update) for rows, lr in zip(self.groups, self.learners)]
+            # In train(), on the pool's threads at once; called on its own, one group after the other.
+            parts = ([f.result() for f in [self._pool.submit(*w) for w in work]] if self._pool is not None
+                     else [fn(*args) for fn, *args in work])
+            logs = {k: sum(lr.runs / self.runs * p[k] for lr, p in zip(self.learners, parts)) for k in parts[0]}
+        return {f"train/{k}": v for k, v in logs.items()}
 
     def train(self, progress: bool = True, log=None, checkpoint: Path | None = None,
               checkpoint_every_s: float = 60.0) -> list[list[float]]:
@@ -155,8 +137,11 @@ class PPO:
         found there is resumed: a run interrupted and resumed is bit for bit the run
         uninterrupted. ``log(update, metrics)``, if given, is called after each update.
         """
-        with single_threaded():
-            return self._train(progress, log, checkpoint, checkpoint_every_s)
+        with single_threaded(), ThreadPoolExecutor(len(self.learners)) as self._pool:
+            try:
+                return self._train(progress, log, checkpoint, checkpoint_every_s)
+            finally:
+                self._pool = None
 
     def _train(self, progress, log, checkpoint, every_s):
         c, R = self.cfg, self.runs
