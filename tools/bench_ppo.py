@@ -126,12 +126,15 @@ def physics_fraction(runs: int, steps: int) -> tuple[float, object]:
     # the physics and the update's, all packed onto the cores without a gap.
     frames = runs * ppo.updates * ppo.cfg.rollout
     collect, update = (ppo.phases[k] / frames * 1e6 for k in ("collect", "update"))
-    physics, physics_cpu = 1e6 / base, 1e6 / raw(runs, control_steps, nthread=1)
+    # The physics' CPU time: its wall time on the trainer's threads times their speed-up,
+    # measured on the same states (right after ``after``).
+    speedup = after / raw(runs, control_steps, nthread=1)
+    physics, physics_cpu = 1e6 / base, 1e6 / base * speedup
     cores = os.cpu_count() or 1
     packed = (physics_cpu + max(collect - physics, 0.0) + update) / cores
     print(f"update groups (threads)@{runs}: {len(ppo.learners)}")
     print(f"per frame@{runs}: collect {collect:.1f} us (physics {physics:.1f} us on {ppo.env.base_env.sim.nthread} "
-          f"threads, {physics_cpu:.1f} us on one), update {update:.1f} us")
+          f"threads, {physics_cpu:.1f} us of CPU), update {update:.1f} us")
     print(f"physics fraction bound@{runs} ({cores} cores, all work packed): {physics / max(packed, physics):.3f}")
     return fps, ppo
 
