@@ -41,8 +41,10 @@ def identity(cfg: DictConfig) -> dict:
     task: naming the default task or leaving it out is the same run. ``stiffness`` is a
     plain list, or a number as the float it always was."""
     algo = algos.registry.of(cfg)
+    numerics = {"numerics": algo.numerics} if algo.numerics > 1 else {}  # (absent at 1: older runs keep their ids)
     return identity_.of(cfg, NOT_IDENTITY, algo_name=algo.name,
-                        task=algo.task if cfg.task is None else cfg.task, stiffness=stiffness_value(cfg.stiffness))
+                        task=algo.task if cfg.task is None else cfg.task, stiffness=stiffness_value(cfg.stiffness),
+                        **numerics)
 
 
 def config_hash(cfg: DictConfig) -> str:

@@ -122,3 +122,20 @@ def test_the_command_line_takes_the_old_walk_search_name():
     assert p.returncode == 0, p.stderr
     shown = OmegaConf.create(p.stdout)
     assert shown.walk_search.threshold == 2.5 and "locomotion" not in shown
+
+
+def test_a_ppo_run_computed_before_its_numbers_changed_is_not_taken_for_the_run():
+    """PPO's value-clip fix (numerics 2) changed what the same config computes: its runs carry
+    the version in their identity, so a run directory from before gets a different id; an
+    algorithm at version 1 (g2p) keeps the identity it always had, with no such field."""
+    from tendon_rl import identity as identity_
+    from tendon_rl.train import NOT_IDENTITY, identity, run_id
+
+    ppo = config("algo=ppo", "stiffness=5000")
+    assert identity(ppo)["numerics"] == 2
+    before = dict(identity(ppo))
+    del before["numerics"]
+    assert run_id(ppo).split("-")[-1] != identity_.digest(before)[:10]
+    g2p = config("algo=g2p", "stiffness=5000")
+    assert "numerics" not in identity(g2p)
+    assert identity(g2p) == identity_.of(g2p, NOT_IDENTITY, algo_name="g2p", task="air", stiffness=5000.0)

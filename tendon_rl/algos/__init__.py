@@ -13,7 +13,8 @@ register("g2p", G2PAlgoConfig, "tendon_rl.algos.g2p.algo:run", task="air", tasks
          about="air: babble, then a cyclical and a point-to-point attempt in the air; walk: the locomotion search")
 register("ppo", PPOConfig, "tendon_rl.algos.ppo.algo:run", task="locomotion", tasks=("locomotion", "cyclical", "p2p"),
          about="locomotion: the leg's gantry body; cyclical, p2p: tracking, on any body",
-         summary="tendon_rl.algos.ppo.algo:summary")
+         summary="tendon_rl.algos.ppo.algo:summary",
+         numerics=2)  # 2: the value clip anneals with the ratio's, as in baselines (issue 15)
 register("sac", SACConfig, "tendon_rl.algos.sac:run", task="locomotion")
 
 __all__ = ["load_plugins", "names", "register"]

@@ -36,6 +36,9 @@ class Algo:
     summary_by: Summary | str | None = None  # the run's record -> its one-line summary, quantities with units
     tasks: tuple[str, ...] | None = None  # what it runs on; None: every task of the leg
     about: str = ""  # what ``tasks`` means, for the error naming them
+    # The version of its numbers: raised when a fix changes what the same config computes,
+    # so that a run directory computed before is not taken for the run (in its identity from 2).
+    numerics: int = 1
 
     def run(self, cfg: DictConfig, run_dir: Path) -> dict:
         return _function(self.run_by)(cfg, run_dir)
@@ -64,14 +67,15 @@ _ALGOS: dict[str, Algo] = {}
 
 
 def register(name: str, config: type, run: Run | str, task: str = "babble", tasks=None, about: str = "",
-             summary: Summary | str | None = None) -> None:
+             summary: Summary | str | None = None, numerics: int = 1) -> None:
     """Make ``algo=name`` run ``run`` with options ``config`` (a dataclass), on ``task``
     unless the command line names another (one of ``tasks``, if given); ``summary``
     (optional) writes the line ``train`` prints for a run's record (else: its scalar
-    metrics). ``run`` and ``summary`` may be given as ``"module:function"``."""
+    metrics). ``run`` and ``summary`` may be given as ``"module:function"``. ``numerics``:
+    see :attr:`Algo.numerics`."""
     if not is_dataclass(config):
         raise TypeError(f"algo {name!r}: config must be a dataclass; got {config!r}")
-    _ALGOS[name] = Algo(name, config, run, task, summary, None if tasks is None else tuple(tasks), about)
+    _ALGOS[name] = Algo(name, config, run, task, summary, None if tasks is None else tuple(tasks), about, numerics)
     ConfigStore.instance().store(group="algo", name=name, node=config)
 
 
