@@ -44,13 +44,16 @@ def members(runs: int) -> tuple[list[float], list[int]]:
     return [STIFFNESS[i % len(STIFFNESS)] for i in range(runs)], list(range(runs))
 
 
+GROUPS = None  # the trainer's update groups (--groups; None: its default)
+
+
 def ours(runs: int, steps: int):
     """Frames per second of the batched trainer on ``runs`` runs of ``steps`` steps, and the
     trainer, with ``ppo.phases``: its seconds collecting and updating."""
     from tendon_rl.algos.ppo import PPO, PPOConfig
 
     ks, seeds = members(runs)
-    ppo = PPO(PPOConfig(total_steps=steps), ks, seeds)
+    ppo = PPO(PPOConfig(total_steps=steps), ks, seeds, groups=GROUPS)
     ppo.phases = {"collect": 0.0, "update": 0.0}
 
     def log(update, logs):
@@ -159,7 +162,10 @@ def main() -> None:
     p.add_argument("--runs", type=int, default=45, help="runs trained at once (45: against sb3 in parallel too)")
     p.add_argument("--steps", type=int, default=2048, help="steps of each run's prefix (a multiple of 256)")
     p.add_argument("--sb3-runs", type=int, default=2, help="stable-baselines3 runs timed per mode")
+    p.add_argument("--groups", type=int, default=None, help="the trainer's update groups (default: its own choice)")
     args = p.parse_args()
+    global GROUPS
+    GROUPS = args.groups
     cpus = os.cpu_count() or 1
     load = os.getloadavg()[0]
     print(f"PPO, {args.runs} runs, {args.steps} steps each, {cpus} CPUs, load average {load:.2f}")
