@@ -9,7 +9,8 @@ measured in the same run (so that the load of a shared machine falls on both sid
   ratio: ``single run vs sb3: X``.
 - ``--runs N`` (any N; the study's is 450): against raw ``mujoco.batch`` stepping of the
   same N gantry simulations (their K, the task's 5 physics steps per control step, the
-  trainer's threads, random activations), measured before and after the training:
+  trainer's threads, random activations), the median of two measurements before the
+  training and two after (raw rates vary by a third minutes apart on a shared VM):
   ``physics fraction@N: X`` (ours / raw; 1 would be physics alone), the time per frame of
   collection and update, and ``physics fraction bound@N``: the fraction if all of this
   work (the physics' CPU time on one thread, the rest of the collection, the update) were
@@ -115,23 +116,29 @@ def sb3_run(args) -> float:
 
 
 def physics_fraction(runs: int, steps: int) -> tuple[float, object]:
-    """Ours over raw stepping (raw measured before and after ours, the mean taken)."""
+    """Ours over raw stepping: the median of raw measured twice before and twice after ours
+    (raw rates of the same simulations vary by a third minutes apart on a shared VM)."""
+    import statistics
+
     control_steps = max(64, min(steps, 256))
-    before = raw(runs, control_steps)
+    before = [raw(runs, control_steps) for _ in range(2)]
     fps, ppo = ours(runs, steps)
-    after = raw(runs, control_steps)
-    base = (before + after) / 2
+    after, one = [], []
+    for _ in range(2):  # alternating, so that both thread counts see the same moments
+        after.append(raw(runs, control_steps))
+        one.append(raw(runs, control_steps, nthread=1))
+    base = statistics.median(before + after)
     print(f"tendon_rl batched: {fps:8.0f} frames/s; raw mujoco.batch: {base:8.0f} frames/s "
-          f"({before:.0f} before, {after:.0f} after)")
+          f"(median of {', '.join(f'{r:.0f}' for r in before + after)})")
     print(f"physics fraction@{runs}: {fps / base:.3f}")
     # Where the time goes, per frame, and the most this machine's cores could give with this
     # work: the physics' CPU time (stepping on one thread), the collection's own time beyond
     # the physics and the update's, all packed onto the cores without a gap.
     frames = runs * ppo.updates * ppo.cfg.rollout
     collect, update = (ppo.phases[k] / frames * 1e6 for k in ("collect", "update"))
-    # The physics' CPU time: its wall time on the trainer's threads times their speed-up,
-    # measured on the same states (right after ``after``).
-    speedup = after / raw(runs, control_steps, nthread=1)
+    # The physics' CPU time: its wall time on the trainer's threads times their speed-up
+    # (the trainer's threads against one, measured alternately on the same states).
+    speedup = statistics.median(after) / statistics.median(one)
     physics, physics_cpu = 1e6 / base, 1e6 / base * speedup
     cores = os.cpu_count() or 1
     packed = (physics_cpu + max(collect - physics, 0.0) + update) / cores
