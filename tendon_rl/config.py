@@ -114,6 +114,8 @@ class BodyConfig:
     tendons: Any = option(None, "the tendons carrying the springs, by name (one per actuator); null: those "
                           "the actuators pull")
     actuators: Any = option(None, "the actuators an action drives, by name; null: all")
+    reach: Any = option(None, "the range the tracking targets of named joints span, {joint: [low, high]} (e.g. what "
+                        "the body can reach); null: the joints' ranges (motorfinger: what it reaches at 500 N/m)")
 
     CHECKS = (lambda c: _body(c),)
 
@@ -121,9 +123,9 @@ class BodyConfig:
 def body_of(c):
     """The :class:`~tendon_rl.envs.bodies.Body` a body config names."""
     def plain(v):
-        return OmegaConf.to_container(v) if isinstance(v, ListConfig) else v
+        return OmegaConf.to_container(v) if isinstance(v, (ListConfig, DictConfig)) else v
     return bodies.get({k: plain(c[k] if isinstance(c, DictConfig) else getattr(c, k))
-                       for k in ("name", "path", "joints", "tendons", "actuators")})
+                       for k in ("name", "path", "joints", "tendons", "actuators", "reach")})
 
 
 def _body(c) -> None:

@@ -43,6 +43,8 @@ def of(cfg, ignore=(), **extra) -> dict:
     data = _recorded_names(data)
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    if isinstance(data.get("body"), dict) and data["body"].get("reach", 0) is None:
+        data["body"] = {k: v for k, v in data["body"].items() if k != "reach"}  # (runs before body.reach keep their ids)
     if data.get("body") == LEG_BODY:  # the leg: as before bodies, so its runs and outs keep their identity
         del data["body"]
     elif isinstance(data.get("body"), dict) and data["body"].get("name") in BODY_NUMERICS:

@@ -227,3 +227,35 @@ def test_a_motorfinger_run_recorded_with_the_old_targets_is_run_again_and_the_ot
     assert run_id(config("algo=g2p", "body=myofinger", "stiffness=500")) == "air-k500-s0-8bd8598839"
     new = run_id(config("algo=g2p", "body=motorfinger", "stiffness=500"))
     assert new.startswith("air-k500-s0-") and new != "air-k500-s0-f889cbf9e8"
+
+
+def test_body_reach_sets_the_range_an_mjcf_bodys_targets_span_and_is_refused_in_one_line_where_wrong(tmp_path):
+    """A model's joint ranges may be wider than its tendons can move it (as motorfinger's):
+    ``body.reach`` names the range per joint; its targets, in the env as in G2P, follow it,
+    and the run is another run. Wrong values are refused before any work, in one line."""
+    from helpers import config
+
+    from tendon_rl.errors import ConfigError
+    from tendon_rl.train import run_id, validate
+
+    body = dict(_mjcf(tmp_path), reach={"hinge": [-0.2, 0.6]})
+    layout = T.Layout.of(make_model(body=body), body)
+    np.testing.assert_array_equal(layout.target_range, [[-0.2, 0.6]])
+    np.testing.assert_array_equal(layout.joint_range, [[-1.0, 1.0]])
+    cyc = T.TASKS["cyclical"].target(None, layout, 0.01)  # 80 % of [-0.2, 0.6] about its centre
+    np.testing.assert_allclose([cyc.min(), cyc.max()], [0.2 - 0.32, 0.2 + 0.32], atol=1e-3)
+    p2p = T.TASKS["p2p"].target(np.random.default_rng(0), layout, 0.01)
+    assert -0.2 <= p2p.min() and p2p.max() <= 0.6
+    path = body["path"]
+    plain = config("algo=g2p", "body=mjcf", f"body.path={path}")
+    reached = config("algo=g2p", "body=mjcf", f"body.path={path}", "body.reach={hinge:[-0.2,0.6]}")
+    assert run_id(plain) != run_id(reached)
+    assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) == "air-k500-s0-7ac65d124b"  # unchanged
+    for override, message in (
+            ("body.reach={elbow:[0,1]}", r"^body.reach names 'elbow', not a tracked joint of body=mjcf \(tracked: hinge\)$"),
+            ("body.reach={hinge:[0.6,-0.2]}", "^body.reach must be null or a mapping of joint names to"),
+            ("body.reach={hinge:[0]}", "^body.reach must be null or a mapping of joint names to")):
+        with pytest.raises(ConfigError, match=message):
+            validate(config("algo=g2p", "body=mjcf", f"body.path={path}", override))
+    with pytest.raises(ConfigError, match="^body.reach is for the other bodies; the leg's targets are the published"):
+        validate(config("algo=g2p", "body.reach={hip:[0,1]}"))

@@ -55,6 +55,9 @@ class Body:
     joints: tuple[str, ...] | None = None
     tendons: tuple[str, ...] | None = None
     actuators: tuple[str, ...] | None = None
+    # The range each named joint's targets span, where it is not REACH's or the joint's own:
+    # ((joint, low, high), ...), in rad or m.
+    reach: tuple[tuple[str, float, float], ...] | None = None
 
     @property
     def is_leg(self) -> bool:
@@ -84,6 +87,20 @@ def myo_sim_path(name: str) -> Path:
     return Path(str(root / "models" / _MYO_SIM[name]))
 
 
+def _reach(value) -> tuple[tuple[str, float, float], ...] | None:
+    """``body.reach``, a mapping joint -> [low, high], as a Body holds it (checked)."""
+    if value is None:
+        return None
+    rule = "body.reach must be null or a mapping of joint names to [low, high] with low < high"
+    try:
+        items = [(str(j), *map(float, r)) for j, r in dict(value).items()]
+    except (TypeError, ValueError):
+        raise ValueError(f"{rule}; got {value!r}") from None
+    if not items or any(len(t) != 3 or not (np.isfinite(t[1:]).all() and t[1] < t[2]) for t in items):
+        raise ValueError(f"{rule}; got {value!r}")
+    return tuple(items)
+
+
 def _names(value, field: str) -> tuple[str, ...] | None:
     if value is None:
         return None
@@ -101,7 +118,7 @@ def get(body=DEFAULT) -> Body:
     if isinstance(body, str):
         body = {"name": body}
     try:
-        fields = {k: body[k] for k in ("name", "path", "joints", "tendons", "actuators") if k in body}
+        fields = {k: body[k] for k in ("name", "path", "joints", "tendons", "actuators", "reach") if k in body}
     except TypeError:
         raise ValueError(f"body must be one of {', '.join(BODIES)} (or a body config); got {body!r}") from None
     name = fields.get("name", DEFAULT)
@@ -122,13 +139,18 @@ def get(body=DEFAULT) -> Body:
     if name == "leg" and any(v is not None for v in named.values()):
         raise ValueError("body.joints, body.tendons and body.actuators are for the MJCF bodies; the leg's are "
                          "hip, knee and T0, T1, T2")
-    return Body(name, path, **named)
+    reach = _reach(fields.get("reach"))
+    if name == "leg" and reach is not None:
+        raise ValueError("body.reach is for the other bodies; the leg's targets are the published ones")
+    return Body(name, path, **named, reach=reach)
 
 
 def target_range(body, joints, joint_range) -> np.ndarray:
     """The range ``[n, 2]`` each of ``joints`` spans in the tracking targets of ``body``: its
-    :data:`REACH` where the body has one, else the joint's range (``joint_range``, ``[n, 2]``)."""
-    reach = REACH.get(get(body).name, {})
+    ``body.reach`` where given, else its :data:`REACH` where it has one, else the joint's
+    range (``joint_range``, ``[n, 2]``)."""
+    b = get(body)
+    reach = REACH.get(b.name, {}) if b.reach is None else {j: (lo, hi) for j, lo, hi in b.reach}
     return np.array([reach.get(j, r) for j, r in zip(joints, np.asarray(joint_range, dtype=np.float64))],
                     dtype=np.float64).reshape(-1, 2)
 
@@ -182,7 +204,12 @@ def parts(body, model: mujoco.MjModel) -> Parts:
     b = get(body)
     if b.is_leg:
         return LEG
-    return _parts(b.name, b.joints, b.tendons, b.actuators, model)
+    p = _parts(b.name, b.joints, b.tendons, b.actuators, model)
+    unknown = [j for j, _, _ in b.reach or () if j not in p.joints]
+    if unknown:
+        raise ValueError(f"body.reach names {', '.join(map(repr, unknown))}, not a tracked joint of body={b.name} "
+                         f"(tracked: {', '.join(p.joints)})")
+    return p
 
 
 def _parts(label, joints, tendons, actuators, model) -> Parts:
