@@ -371,16 +371,7 @@ class TendonLegEnv(EnvBase):
         # __setattr__, which cost more than the rest of a one-simulation step.
         np.add(self._steps, 1, out=self._steps)
         warnings = T.warning_count(self.sim.warning)
-        rose, qpos, qvel = warnings > self._warnings, s["qpos"], s["qvel"]
-        # T.diverged's per-simulation reductions cost more than the rest of the step's numpy:
-        # first rule out divergence for the whole batch at once (no warning, every leg joint
-        # within the limit, every value too small for a simulation's sum of them to overflow:
-        # then T.diverged is all False), and ask it only when that fails.
-        if (not rose.any() and np.abs(qpos[:, self.layout.leg]).max() <= T.LEG_ANGLE_LIMIT
-                and np.abs(qpos).max() < 1e300 and np.abs(qvel).max() < 1e300):
-            diverged = np.zeros(self.num_envs, dtype=bool)
-        else:
-            diverged = T.diverged(self.layout, qpos, qvel, rose)
+        diverged = T.diverged(self.layout, s["qpos"], s["qvel"], warnings > self._warnings)
         self._warnings[:] = warnings
         np.logical_or(self._diverged, diverged, out=self._diverged)
         obs = self._observation()

@@ -327,7 +327,15 @@ def diverged(layout: Layout, qpos: np.ndarray, qvel: np.ndarray, warnings_rose: 
     A simulation has diverged when MuJoCo warned (it then resets the state itself), its
     state is not finite, or a leg joint is past :data:`LEG_ANGLE_LIMIT`.
     """
+    rose = np.asarray(warnings_rose, bool)
+    # The per-simulation reductions below cost more than the rest of a batched step's numpy:
+    # first rule out divergence for the whole batch at once (no warning, every leg joint
+    # within the limit, every value too small for a simulation's sum of them to overflow;
+    # NaN fails these comparisons), and reduce per simulation only when that fails.
+    if (not rose.any() and np.abs(qpos[:, layout.leg]).max() <= LEG_ANGLE_LIMIT
+            and np.abs(qpos).max() < 1e300 and np.abs(qvel).max() < 1e300):
+        return np.zeros(len(qpos), dtype=bool)
     # max propagates NaN, and NaN <= limit is False: a non-finite angle counts as folded.
     folded = ~(np.abs(qpos[:, layout.leg]).max(axis=1) <= LEG_ANGLE_LIMIT)
     finite = np.isfinite(qpos.sum(axis=1) + qvel.sum(axis=1))
-    return np.asarray(warnings_rose, bool) | folded | ~finite
+    return rose | folded | ~finite
