@@ -96,6 +96,18 @@ def mid_range_gains(ctx: Context) -> pd.DataFrame:
     return pd.DataFrame(out, columns=cols)
 
 
+def _k_by_kind(summary: pd.DataFrame, kinds) -> list[list[str]]:
+    """A table's rows of summary rows: one per K, its mean [CI] for each kind ("-" if none)."""
+    rows = []
+    for k in sorted(summary["stiffness"].unique()):
+        row = [fk(k)]
+        for kind in kinds:
+            g = summary[(summary["stiffness"] == k) & (summary["condition"] == kind)]
+            row.append(_mean_ci(g.iloc[0]) if len(g) else "-")
+        rows.append(row)
+    return rows
+
+
 def _share(x) -> str:
     """A kind's share of the reference's benefit, as the report shows it: the ratio and its CI,
     with the note when it is not interpretable; only the note when there is no ratio."""
@@ -197,16 +209,8 @@ class Elasticity(ExperimentReport):
             lines += ["RMSE (rad, mean of hip and knee): mean over runs [95% bootstrap CI], per kind and K:", ""]
             for task in ordered(r["task"].unique(), TASK_ORDER):
                 t = r[r["task"] == task]
-                rows = []
-                for k in sorted(t["stiffness"].unique()):
-                    row = [fk(k)]
-                    for kind in kinds:
-                        g = t[(t["stiffness"] == k) & (t["condition"] == kind)]
-                        row.append(_mean_ci(g.iloc[0]) if len(g) else "-")
-                    rows.append(row)
-                n = int(t["n"].max())
-                lines += [f"{task} (n = {n} runs per cell):", ""]
-                lines += md_table(["K (N/m)"] + list(kinds), rows) + [""]
+                lines += [f"{task} (n = {int(t['n'].max())} runs per cell):", ""]
+                lines += md_table(["K (N/m)"] + list(kinds), _k_by_kind(t, kinds)) + [""]
         gains = ctx.tables.get("elasticity_mid_range.csv")
         if gains is not None and len(gains):
             lines += ["How much of the mid-range benefit remains: the benefit is each run's RMSE at the "
@@ -222,14 +226,7 @@ class Elasticity(ExperimentReport):
         if len(w):
             lines += ["Work done by the springs per cycle of the cyclical attempt (energy they give back "
                       "to the leg, parallel and series springs, J per cycle; mean [95% CI]):", ""]
-            rows = []
-            for k in sorted(w["stiffness"].unique()):
-                row = [fk(k)]
-                for kind in kinds:
-                    g = w[(w["stiffness"] == k) & (w["condition"] == kind)]
-                    row.append(_mean_ci(g.iloc[0]) if len(g) else "-")
-                rows.append(row)
-            lines += md_table(["K (N/m)"] + list(kinds), rows) + [""]
+            lines += md_table(["K (N/m)"] + list(kinds), _k_by_kind(w, kinds)) + [""]
         for kind in kinds:  # Experiment 1's table of the map's MSE, per kind
             mse = e[(e["condition"] == kind) & e["metric"].isin(["train_mse", "val_mse"])]
             if len(mse):
