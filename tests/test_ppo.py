@@ -110,9 +110,10 @@ def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
     assert not np.allclose(returns[0], returns[2])  # the runs really differ
 
 
-def test_groups_of_runs_updated_on_threads_change_no_number_and_share_one_checkpoint(tmp_path):
-    """Four runs in groups of 1, 2 and 1, updated at once on threads: returns and every run's
-    parameters equal one group's, bit for bit; a checkpoint written by one grouping (after
+def test_groups_of_runs_collected_and_updated_on_threads_change_no_number_and_share_one_checkpoint(tmp_path):
+    """Four runs in groups of 1, 2 and 1, each stepping simulations of its own and collected
+    and updated at once on threads: returns (in the order episodes ended too), the
+    simulations' states and every run's parameters equal one group's, bit for bit; a checkpoint written by one grouping (after
     its first update, mid-training) resumes in the other to the same end (Adam's step counts
     included: each group's must be its own)."""
     cfg = PPOConfig(total_steps=384, rollout=128)  # 3 updates
@@ -121,11 +122,17 @@ def test_groups_of_runs_updated_on_threads_change_no_number_and_share_one_checkp
     returns = one.train(progress=False)
     three = PPO(cfg, ks, seeds, groups=3)
     assert [rows.stop - rows.start for rows in three.groups] == [1, 2, 1]
+    assert [e.base_env.num_envs for e in three.envs] == [1, 2, 1]
     assert three.train(progress=False) == returns
+    assert three.episodes.in_order == one.episodes.in_order
+    states = one.env_state(), three.env_state()
+    assert all(np.array_equal(states[0][k], states[1][k]) for k in ("sim", "steps", "stiffness"))
+    assert states[0]["rngs"] == states[1]["rngs"]
     for p, q in zip(one.run_parameters(), three.run_parameters()):
         assert torch.equal(p, q)
-    with pytest.raises(AttributeError, match="3 groups"):
-        three.actor
+    for name in ("actor", "env", "rollouts"):
+        with pytest.raises(AttributeError, match="3 groups"):
+            getattr(three, name)
 
     def stop(update, logs):
         if update == 1:

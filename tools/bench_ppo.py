@@ -133,18 +133,20 @@ def physics_fraction(runs: int, steps: int) -> tuple[float, object]:
     print(f"physics fraction@{runs}: {fps / base:.3f}")
     # Where the time goes, per frame, and the most this machine's cores could give with this
     # work: the physics' CPU time (stepping on one thread), the collection's own time beyond
-    # the physics and the update's, all packed onto the cores without a gap.
+    # the physics and the update's, all packed onto the cores without a gap. The groups'
+    # times are each group's thread's, per frame of its runs.
     frames = runs * ppo.updates * ppo.cfg.rollout
-    collect, update = (ppo.phases[k] / frames * 1e6 for k in ("collect", "update"))
-    # The physics' CPU time: its wall time on the trainer's threads times their speed-up
-    # (the trainer's threads against one, measured alternately on the same states).
-    speedup = statistics.median(after) / statistics.median(one)
-    physics, physics_cpu = 1e6 / base, 1e6 / base * speedup
+    collect, update = (ppo.phases[k] / frames * len(ppo.learners) * 1e6 for k in ("collect", "update"))
+    physics, physics_cpu = 1e6 / base, 1e6 / statistics.median(one)  # wall on the trainer's threads; CPU on one
+    threads = [e.base_env.sim.nthread for e in ppo.envs]
+    # A group's collection steps its simulations on its own threads: one, when the groups share the cores.
+    own = physics if len(threads) == 1 else physics_cpu / threads[0]
     cores = os.cpu_count() or 1
-    packed = (physics_cpu + max(collect - physics, 0.0) + update) / cores
-    print(f"update groups (threads)@{runs}: {len(ppo.learners)}")
-    print(f"per frame@{runs}: collect {collect:.1f} us (physics {physics:.1f} us on {ppo.env.base_env.sim.nthread} "
-          f"threads, {physics_cpu:.1f} us of CPU), update {update:.1f} us")
+    packed = (physics_cpu + max(collect - own, 0.0) + update) / cores
+    print(f"update groups (threads)@{runs}: {len(ppo.learners)}, each collecting on {threads[0]} MuJoCo thread(s)")
+    print(f"per frame@{runs}: collect {collect:.1f} us (physics {own:.1f} us on {threads[0]} thread(s); all of it "
+          f"{physics_cpu:.1f} us of CPU), update {update:.1f} us"
+          + (", each group's thread" if len(threads) > 1 else ""))
     print(f"physics fraction bound@{runs} ({cores} cores, all work packed): {physics / max(packed, physics):.3f}")
     return fps, ppo
 

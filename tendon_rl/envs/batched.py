@@ -390,6 +390,31 @@ class TendonLegEnv(EnvBase):
         return obs, reward, done
 
 
+def join_states(states: list[dict]) -> dict:
+    """The :meth:`TendonLegEnv.get_state` states of envs of consecutive simulations as the
+    state of one env of them all (``set_state`` of an env of every simulation continues
+    them all); :func:`split_state` undoes it."""
+    first = states[0]
+    k = [np.asarray(s["stiffness"], dtype=np.float64) for s in states]
+    if any(v.ndim == 2 for v in k):  # per tendon somewhere: [n, m] everywhere
+        m = max(v.shape[1] for v in k if v.ndim == 2)
+        k = [v if v.ndim == 2 else np.repeat(v[:, None], m, axis=1) for v in k]
+    return {"sim": np.concatenate([s["sim"] for s in states]),
+            "observation": {key: np.concatenate([s["observation"][key] for s in states]) for key in first["observation"]},
+            "steps": np.concatenate([s["steps"] for s in states]),
+            "diverged": np.concatenate([s["diverged"] for s in states]),
+            "targets": None if first["targets"] is None else np.concatenate([s["targets"] for s in states]),
+            "stiffness": np.concatenate(k), "rngs": [r for s in states for r in s["rngs"]]}
+
+
+def split_state(state: dict, rows: slice) -> dict:
+    """The part of ``state`` (of an env of many simulations) of the simulations ``rows``."""
+    return {"sim": state["sim"][rows], "observation": {k: v[rows] for k, v in state["observation"].items()},
+            "steps": state["steps"][rows], "diverged": state["diverged"][rows],
+            "targets": None if state["targets"] is None else state["targets"][rows],
+            "stiffness": np.asarray(state["stiffness"])[rows], "rngs": list(state["rngs"][rows])}
+
+
 def _rng_state(rng) -> dict:
     # A Generator's (the env's own streams) or a RandomState's (the gymnasium vector env's)
     return rng.bit_generator.state if isinstance(rng, np.random.Generator) else rng.get_state(legacy=False)

@@ -25,7 +25,7 @@ class CheckpointError(ConfigError):
 def identity(ppo) -> dict:
     """What a checkpoint must match to be resumed by ``ppo`` (:func:`tendon_rl.identity.of`)."""
     return identity_.of({"config": ppo.cfg, "seeds": [int(s) for s in ppo.seeds],
-                         "stiffness": ppo.env.base_env.stiffness.tolist()})
+                         "stiffness": ppo.stiffness.tolist()})
 
 
 # A checkpoint holds every run's state as one batch of runs, whatever the groups of the PPO
@@ -76,7 +76,7 @@ def state_dict(ppo, update: int, seconds: float) -> dict:
             "optimizer": _optimizer([lr.optimizer.state_dict() for lr in learners]),
             "noise": _join([lr.noise.state_dict() for lr in learners]),
             "shuffle": [g.get_state() for lr in learners for g in lr.shuffle],
-            "env": ppo.env.base_env.get_state(), "episodes": ppo.episodes.state_dict()}
+            "env": ppo.env_state(), "episodes": ppo.episodes.state_dict()}
 
 
 def save(ppo, path: Path, update: int, seconds: float) -> None:

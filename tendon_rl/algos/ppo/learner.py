@@ -1,9 +1,9 @@
 """The learning half of PPO for a group of runs: their actor, critic, loss and Adam, and the update.
 
 The batched trainer (:mod:`.trainer`) splits its runs into contiguous groups, one
-:class:`Learner` each, and updates the groups at once, each on its own thread: torch
-releases the GIL in its kernels, so on one intra-op thread per group the update uses
-every core, where one group's update left all but one idle. A group is a batch of runs
+:class:`Learner` (and one env) each, and collects and updates the groups at once, each
+on its own thread: torch releases the GIL in its kernels, so on one intra-op thread per
+group the work uses every core, where one group's update left all but one idle. A group is a batch of runs
 like any other, and nothing in a run's update depends on which runs share its batch,
 so a run learns the same, bit for bit, in any grouping.
 """

@@ -1,13 +1,13 @@
-"""PPO's collection: one rollout of every run, stepped in one loop over the batched env.
+"""PPO's collection: one rollout of a group of runs, stepped in one loop over their batched env.
 
 TorchRL's ``Collector`` builds, validates, moves and stacks TensorDicts at every step
 (the step, ``step_mdp``, the partial reset, the trajectory): at 45 runs that was about
 half of a collection step, for the same transitions. Here the trainer steps the env's
 numpy core (:meth:`~tendon_rl.envs.batched.TendonLegEnv.advance`), the actor's network
-once for all runs, writes each step into tensors allocated once per rollout, and hands
+once for all the group's runs, writes each step into tensors allocated once per rollout, and hands
 the update one TensorDict: the Collector's batch over ``ProbabilisticActor``, bit for
 bit (tested), without its per-step dispatch. The env stays the public interface
-(``ppo.env``, TorchRL's); this loop is what training steps.
+(``ppo.envs``, TorchRL's); this loop is what training steps.
 """
 
 from __future__ import annotations
@@ -23,26 +23,14 @@ from tendon_rl.envs import tasks as T
 
 
 class Rollouts:
-    """Rollouts of ``env``'s simulations (one per run) under the actors of the groups of
-    runs ``policies``: (the group's rows, its ``mlp`` -> loc, its ``scale``, its noise
-    stream) each, together covering the runs in order; observing ``keys`` concatenated
+    """Rollouts of ``env``'s simulations (one per run) under the actor of those runs: its
+    ``mlp`` -> loc, its ``scale`` and its noise stream; observing ``keys`` concatenated
     in that order."""
 
-    def __init__(self, env, policies: list[tuple[slice, EnsembleMLP, StateIndependentScale, NoiseStream]],
+    def __init__(self, env, mlp: EnsembleMLP, scale: StateIndependentScale, noise: NoiseStream,
                  keys: tuple[str, ...]):
-        self.env, self.policies, self.keys = env, policies, keys
+        self.env, self.mlp, self.scale, self.noise, self.keys = env, mlp, scale, noise, keys
         self.obs = None
-
-    def _act(self, obs: np.ndarray, nets: list) -> tuple[torch.Tensor, torch.Tensor]:
-        """Every run's mean action and sampled action for observations ``obs`` ``[R, n]``."""
-        means, actions = [], []
-        for (rows, mlp, _, noise), (layers, std) in zip(self.policies, nets):
-            mean = _forward(mlp, layers, torch.from_numpy(obs[rows]))
-            means.append(mean)
-            actions.append(mean + std * noise(mean.shape))
-        if len(means) == 1:
-            return means[0], actions[0]
-        return torch.cat(means), torch.cat(actions)
 
     def _observation(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         # float64 -> float32 rounds each value as the env's TensorDict does, then CatTensors
@@ -70,13 +58,12 @@ class Rollouts:
         done = np.empty((R, steps, 3), bool)  # done, terminated, truncated
         with torch.no_grad():
             # The parameters hold still during a rollout.
-            nets = [([(w.detach(), b.detach()) for w, b in zip(mlp.weights, mlp.biases)], scale.log_std.exp())
-                    for _, mlp, scale, _ in self.policies]
-            std = torch.cat([s for _, s in nets])
+            layers = [(w.detach(), b.detach()) for w, b in zip(self.mlp.weights, self.mlp.biases)]
+            std = self.scale.log_std.exp()
             for t in range(steps):
                 observation[:, t] = obs
-                mean, a = self._act(obs, nets)
-                a = a.numpy()
+                mean = _forward(self.mlp, layers, torch.from_numpy(obs))
+                a = (mean + std * self.noise(mean.shape)).numpy()
                 loc[:, t], action[:, t] = mean.numpy(), a
                 if not np.isfinite(a).all():
                     T.check_action(a, clip=True, layout=env.layout)  # raises, naming the problem

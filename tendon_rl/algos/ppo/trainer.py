@@ -1,11 +1,14 @@
 """PPO's batched trainer: many independent runs learn at once, each as it would alone.
 
-A run is (stiffness, seed) with one environment, as in the published agent. All runs
-step in one batched simulation; their actors and critics are ensembles (one member per
-run, :class:`~tendon_rl.algos.ensemble.EnsembleMLP`). The trainer's own step loop
-collects (:mod:`.rollout`: TorchRL's ``Collector`` over ``ProbabilisticActor``, bit for
-bit, without a TensorDict per step); TorchRL's ``GAE`` and ``ClipPPOLoss`` update, in
-groups of runs on threads of their own (:mod:`.learner`). Nothing mixes runs: every loss term is summed
+A run is (stiffness, seed) with one environment, as in the published agent. The runs
+are split into contiguous groups; each group's runs step in one batched simulation of
+their own, and their actors and critics are ensembles (one member per run,
+:class:`~tendon_rl.algos.ensemble.EnsembleMLP`). The trainer's own step loop collects
+(:mod:`.rollout`: TorchRL's ``Collector`` over ``ProbabilisticActor``, bit for bit,
+without a TensorDict per step); TorchRL's ``GAE`` and ``ClipPPOLoss`` update
+(:mod:`.learner`). The groups collect and update at once, each on a thread of its own
+(MuJoCo and torch release the GIL), so that one group's Python and network work runs
+beside another's physics instead of leaving a core idle. Nothing mixes runs: every loss term is summed
 over runs (each run's mean, as alone), advantages are normalised per run, gradient
 norms clipped per run, minibatches shuffled and actions sampled from each run's own
 stream, and Adam is elementwise, so each run learns exactly as it would alone.
@@ -36,6 +39,7 @@ from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.ppo import checkpoint as checkpoint_
 from tendon_rl.algos.ppo.learner import Learner
 from tendon_rl.algos.ppo.rollout import Rollouts
+from tendon_rl.envs.batched import join_states, split_state
 
 # The published agent's observation: qpos and qvel of the gantry body, in that order.
 OBSERVATION = ("chassis_pos", "joint_pos", "chassis_vel", "joint_vel")
@@ -57,8 +61,9 @@ class PPO:
     ``locomotion`` task (the published agent) or a tracking task of any body
     (``model_options``' ``body``), with its per-step reward.
 
-    The runs are updated in ``groups`` contiguous groups at once, one thread each
-    (:mod:`.learner`; default :func:`default_groups`); the grouping changes no number."""
+    The runs are collected and updated in ``groups`` contiguous groups at once, one thread
+    each, with an env each (``envs``; default :func:`default_groups`); the grouping changes no
+    number."""
 
     def __init__(self, cfg: PPOConfig, stiffness, seeds, task: str = "locomotion", groups: int | None = None,
                  **model_options):
@@ -71,34 +76,62 @@ class PPO:
             raise ValueError(f"groups must be between 1 and the number of runs ({R}); got {groups}")
         rngs = seeding.generators(self.seeds, R, seeding.POLICY)
         generators = {k: [torch_generator(r) for r in rngs] for k in ("init", "noise", "shuffle")}
-        # The Gaussian policy's actions are clipped to the muscles' range on their way
-        # to the simulation, as in the published agent (its log-probabilities are not).
-        env = make_env(task, stiffness=stiffness, num_envs=R, seed=self.seeds, clip_actions=True,
-                       **model_options)
-        self.control_dt, self.task = env.control_dt, task
-        keys = OBSERVATION if task == "locomotion" else TRACKING_OBSERVATION
-        self.env = TransformedEnv(env, CatTensors(list(keys), "observation", del_keys=False, sort=False))
-        n_obs, n_act = self.env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
-        self.updates = math.ceil(cfg.total_steps / cfg.rollout)
         bounds = np.linspace(0, R, groups + 1).round().astype(int)
         self.groups = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        # Each group steps simulations of its own (an env of its runs: a simulation's
+        # stream comes from its run's seed alone, so it is the same in any group), on the
+        # cores shared out among the groups, which collect and update at once.
+        if len(self.groups) > 1:
+            model_options.setdefault("nthread", max(1, (os.cpu_count() or 1) // len(self.groups)))
+        per_run = (list(stiffness) if np.ndim(stiffness) >= 1 and len(stiffness) == R else [stiffness] * R)
+        keys = OBSERVATION if task == "locomotion" else TRACKING_OBSERVATION
+        self.envs = []
+        for rows in self.groups:
+            # The Gaussian policy's actions are clipped to the muscles' range on their way
+            # to the simulation, as in the published agent (its log-probabilities are not).
+            env = make_env(task, stiffness=per_run[rows], num_envs=rows.stop - rows.start, seed=self.seeds[rows],
+                           clip_actions=True, **model_options)
+            self.envs.append(TransformedEnv(env, CatTensors(list(keys), "observation", del_keys=False, sort=False)))
+        self.control_dt, self.task = env.control_dt, task
+        n_obs, n_act = self.envs[0].observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+        self.updates = math.ceil(cfg.total_steps / cfg.rollout)
         # Built group after group, each run's generators draw in the same order as alone:
         # its actor's layers, then its critic's.
         self.learners = [Learner(cfg, {k: g[rows] for k, g in generators.items()}, n_obs, n_act,
-                                 env.action_spec, self.updates) for rows in self.groups]
-        self.rollouts = Rollouts(env, [(rows, lr.mlp, lr.scale, lr.noise) for rows, lr in zip(self.groups, self.learners)],
-                                 keys)
+                                 e.base_env.action_spec, self.updates) for rows, e in zip(self.groups, self.envs)]
+        self.collectors = [Rollouts(e.base_env, lr.mlp, lr.scale, lr.noise, keys)
+                           for e, lr in zip(self.envs, self.learners)]
         self.episodes = Episodes(R)  # every run's finished episodes
         self.seconds_before = 0.0  # training seconds of the processes before a resume, up to their checkpoint
         self._pool = None
 
     def _one(self, name: str):
         if len(self.learners) > 1:
+            where = {"env": "envs[g]", "rollouts": "collectors[g]"}.get(name, f"learners[g].{name}")
             raise AttributeError(f"PPO.{name} is a group's: this PPO has {len(self.learners)} groups "
-                                 f"(PPO.learners[g].{name}; groups=1 gives one)")
-        return getattr(self.learners[0], name)
+                                 f"(PPO.{where}; groups=1 gives one)")
+        held = {"env": self.envs, "rollouts": self.collectors}
+        return held[name][0] if name in held else getattr(self.learners[0], name)
 
-    # One group's parts, as PPO had before groups: its actor, critic, loss, GAE, Adam and parameters.
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Every run's K, N/m: ``[runs]``, or ``[runs, m]`` when a run's tendons differ (as the env's)."""
+        k = np.concatenate([e.base_env.tendon_stiffness for e in self.envs])
+        return k[:, 0] if (k == k[:, :1]).all() else k
+
+    def env_state(self) -> dict:
+        """The simulations' state, every run's, as one env's (:meth:`TendonLegEnv.get_state`)."""
+        return join_states([e.base_env.get_state() for e in self.envs])
+
+    def set_env_state(self, state: dict) -> None:
+        """:meth:`env_state`'s ``state`` set in the groups' envs (whatever grouping saved it)."""
+        for rows, e in zip(self.groups, self.envs):
+            e.base_env.set_state(split_state(state, rows))
+
+    # One group's parts, as PPO had before groups: its env (TorchRL's, of every run), its
+    # rollouts, actor, critic, loss, GAE, Adam and parameters.
+    env = property(lambda self: self._one("env"))
+    rollouts = property(lambda self: self._one("rollouts"))
     actor = property(lambda self: self._one("actor"))
     critic = property(lambda self: self._one("critic"))
     loss = property(lambda self: self._one("loss"))
@@ -126,6 +159,32 @@ class PPO:
             logs = {k: sum(lr.runs / self.runs * p[k] for lr, p in zip(self.learners, parts)) for k in parts[0]}
         return {f"train/{k}": v for k, v in logs.items()}
 
+    def _group_iteration(self, g: int, update: int) -> tuple[TensorDict, dict, float, float]:
+        """Group g's rollout and update: its batch, its losses and the seconds of each."""
+        t0 = time.perf_counter()
+        batch = self.collectors[g].collect(self.cfg.rollout)
+        t1 = time.perf_counter()
+        logs = self.learners[g].update(batch, update)
+        return batch, logs, t1 - t0, time.perf_counter() - t1
+
+    def _iteration(self, update: int) -> tuple[dict, dict[str, float]]:
+        """Every group's rollout and update, the groups at once on the pool's threads (each
+        group's collection next to another's update, where their times differ): every
+        run's transitions (``next``'s reward, done and diverged) and the logs of :meth:`update`,
+        with each group's mean seconds of collecting and updating."""
+        if len(self.learners) == 1:
+            parts = [self._group_iteration(0, update)]
+        else:
+            parts = [f.result() for f in [self._pool.submit(self._group_iteration, g, update)
+                                          for g in range(len(self.learners))]]
+        nxt = (parts[0][0]["next"] if len(parts) == 1 else
+               {k: torch.cat([p[0]["next", k] for p in parts]) for k in ("reward", "done", "diverged")})
+        logs = {f"train/{k}": sum(lr.runs / self.runs * p[1][k] for lr, p in zip(self.learners, parts))
+                for k in parts[0][1]}
+        logs["time/collect"] = sum(p[2] for p in parts) / len(parts)
+        logs["time/update"] = sum(p[3] for p in parts) / len(parts)
+        return {"next": nxt}, logs
+
     def train(self, progress: bool = True, log=None, checkpoint: Path | None = None,
               checkpoint_every_s: float = 60.0) -> list[list[float]]:
         """Train every run for ``total_steps``; episode returns per run (see :attr:`episodes`).
@@ -150,10 +209,11 @@ class PPO:
         first = 0 if state is None else state["update"]
         if state is not None:
             print(f"PPO: resuming {checkpoint} after update {first} of {self.updates}", file=sys.stderr)
-            self.env.base_env.set_state(state["env"])  # the collector's first reset resumes it
+            self.set_env_state(state["env"])  # the collectors' first reset resumes it
         left = self.updates - first
         if left:
-            self.rollouts.start()
+            for rollouts in self.collectors:
+                rollouts.start()
         if state is not None:
             checkpoint_.restore(self, state)
 
@@ -166,13 +226,9 @@ class PPO:
         with tqdm(total=frames * self.updates, initial=frames * first, desc=desc, unit="step", unit_scale=True,
                   disable=not progress, leave=False) as bar, interrupt_deferred() as interrupted:
             for update in range(first, self.updates):
-                t0 = time.perf_counter()
-                batch = self.rollouts.collect(c.rollout)
-                t1 = time.perf_counter()
+                batch, logs = self._iteration(update)
                 self.episodes.add(batch)
-                logs = self.update(batch, update)
-                logs |= {"time/collect": t1 - t0, "time/update": time.perf_counter() - t1,
-                         "time/fps": frames * (update + 1 - first) / (time.perf_counter() - start)}
+                logs["time/fps"] = frames * (update + 1 - first) / (time.perf_counter() - start)
                 if log is not None:
                     log(update, logs)
                 bar.update(frames)
