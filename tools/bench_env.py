@@ -51,11 +51,67 @@ TASK, VARIANT, K = "babble", "air", 5000.0
 GYM_ID = next(i for i, t in ENV_IDS.items() if t == TASK)
 
 
-def env_rate(n: int, steps: int) -> float:
+class _NoPhysics:
+    """A ``mujoco.batch.Batch`` whose ``step`` does nothing (everything else is the batch's)."""
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    def __getattr__(self, name):
+        return getattr(self._sim, name)
+
+    def step(self, *args, **kwargs):
+        pass
+
+
+def env_rate(n: int, steps: int, physics: bool = True) -> float:
+    """``rollout`` steps per second of the env; without ``physics``, its rollout with MuJoCo's
+    step skipped (the same states each step): TorchRL's path and tendon_rl's own work."""
     env = make_env(TASK, stiffness=K, num_envs=n, seed=0)
+    if not physics:
+        env.sim = _NoPhysics(env.sim)
     env.rollout(10, break_when_any_done=False)
     t = time.perf_counter()
     env.rollout(steps, break_when_any_done=False)
+    return n * steps / (time.perf_counter() - t)
+
+
+def torchrl_path_rate(n: int, steps: int) -> float:
+    """Steps per second of ``rollout`` of a TorchRL env with the env's specs, batch size and
+    random action whose step does nothing (it hands back the entries of one real step):
+    TorchRL's own per-step path (step, done handling, ``step_mdp``, stacking), the most an
+    env can do through ``rollout`` with no physics at all."""
+    from tensordict import TensorDict
+    from torchrl.envs import EnvBase
+
+    env = make_env(TASK, stiffness=K, num_envs=n, seed=0)
+    first = env.reset()
+    after = env.step(env.rand_action(first.clone()))["next"]
+    entries = {k: after[k] for k in after.keys()}
+    start = {k: first[k] for k in first.keys()}
+
+    class Null(EnvBase):
+        def __init__(self):
+            super().__init__(device=env.device, batch_size=env.batch_size)
+            self.observation_spec, self.action_spec = env.observation_spec.clone(), env.action_spec.clone()
+            self.reward_spec, self.done_spec = env.reward_spec.clone(), env.done_spec.clone()
+
+        def _step(self, td):
+            return TensorDict._new_unsafe(dict(entries), batch_size=self.batch_size, device=self.device)
+
+        def _reset(self, td=None, **kwargs):
+            return TensorDict._new_unsafe(dict(start), batch_size=self.batch_size, device=self.device)
+
+        def _set_seed(self, seed):
+            return seed
+
+        def rand_action(self, td=None):  # the env's own (a uniform draw, without a TensorDict first)
+            return env.rand_action(td)
+
+    null = Null()
+    null.rollout(10, break_when_any_done=False)
+    t = time.perf_counter()
+    null.rollout(steps, break_when_any_done=False)
     return n * steps / (time.perf_counter() - t)
 
 
@@ -146,12 +202,23 @@ def main() -> None:
           f"(pairs {pairs[:, 0].min() / pairs[:, 1].max():.2f}..{pairs[:, 0].max() / pairs[:, 1].min():.2f})")
     print(f"vector/sync@{n}: {np.median(pairs[:, 0] / pairs[:, 1]):.3f}")
     if ratio:
-        # What current observations cost in physics alone: the ceiling of ratio@256.
+        # Where a step of 256 goes, in adjacent measurements: the physics with current
+        # observations (the env's persistent data and velocity stage), TorchRL's own path
+        # (a rollout of an env that does nothing) and, the rest, tendon_rl's own work.
         n, steps = 256, max(100, args.samples // 256)
-        pairs = np.array([(raw_rate(n, steps, min(n, cpus), current=True), raw_rate(n, steps, min(n, cpus)))
-                          for _ in range(args.repeats)])
-        print(f"current/raw@256: {np.median(pairs[:, 0] / pairs[:, 1]):.3f} (raw stepping with the env's "
+        rows = np.array([(env_rate(n, steps), raw_rate(n, steps, min(n, cpus), current=True),
+                          raw_rate(n, steps, min(n, cpus)), torchrl_path_rate(n, steps),
+                          env_rate(n, steps, physics=False)) for _ in range(args.repeats)])
+        env, current, raw, path, unsimulated = (n / np.median(rows, axis=0) * 1e6)  # us per step of all 256
+        print(f"current/raw@256: {np.median(rows[:, 1] / rows[:, 2]):.3f} (raw stepping with the env's "
               f"persistent data and velocity stage: the most ratio@256 can be)")
+        print(f"per step@256: env {env:.0f} us = physics with current observations {current:.0f} us + TorchRL's "
+              f"step and rollout path {path:.0f} us (an env doing nothing) + tendon_rl's own work "
+              f"{unsimulated - path:.0f} us (the env with MuJoCo's step skipped, less TorchRL's path) + the physics "
+              f"slowed between Python's steps (threads waking, caches refilled) {env - current - unsimulated:.0f} us; "
+              f"raw stepping {raw:.0f} us")
+        print(f"ratio bound@256 (the physics with current observations and TorchRL's path alone): "
+              f"{np.median((1 / rows[:, 2]) / (1 / rows[:, 1] + 1 / rows[:, 3])):.3f}")
         print(f"ratio@256: {ratio[256]:.3f}")
 
 
