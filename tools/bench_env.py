@@ -16,10 +16,15 @@ Then the gymnasium vector env at N = 64, the same way in pairs: ``gymnasium.make
 with ``vectorization_mode="vector_entry_point"`` (tendon_rl.envs.vector: one
 ``mujoco.batch``) against ``vectorization_mode="sync"`` (gymnasium's SyncVectorEnv of 64
 single envs), each stepped with the same random activations; prints
-``vector/sync@64: X`` (the target is >= 3); then raw stepping as the env steps (one
-MjData per simulation and the velocity stage after each step, which current tendon
-observations need) against plain raw stepping, ``current/raw@256: X``, the most the
-env can reach; and, last, ``ratio@256: X``.
+``vector/sync@64: X`` (the target is >= 3); then, at N = 256 in adjacent measurements,
+raw stepping as the env steps (one MjData per simulation and the velocity stage after
+each step, which current tendon observations need) against plain raw stepping,
+``current/raw@256: X``, the most the env can reach; where a step goes (``per step@256``:
+that physics; TorchRL's own step and rollout path, timed as the rollout of an env with
+the same specs whose step does nothing; tendon_rl's own work, timed as the env's rollout
+with MuJoCo's step skipped; and the rest: the physics and the Python work each slower
+interleaved than alone); ``ratio bound@256``: the ratio if tendon_rl's own work and the
+rest cost nothing; and, last, ``ratio@256: X``.
 
 With ``--bodies``, instead: for each body (leg, myoelbow, motorfinger, myofinger) at
 N = 64, the env's control steps per second (its 0.01 s control step: 1 physics step of
@@ -204,7 +209,8 @@ def main() -> None:
     if ratio:
         # Where a step of 256 goes, in adjacent measurements: the physics with current
         # observations (the env's persistent data and velocity stage), TorchRL's own path
-        # (a rollout of an env that does nothing) and, the rest, tendon_rl's own work.
+        # (a rollout of an env that does nothing), tendon_rl's own work (the env's rollout with
+        # MuJoCo's step skipped, less TorchRL's path) and the rest.
         n, steps = 256, max(100, args.samples // 256)
         rows = np.array([(env_rate(n, steps), raw_rate(n, steps, min(n, cpus), current=True),
                           raw_rate(n, steps, min(n, cpus)), torchrl_path_rate(n, steps),
@@ -214,8 +220,9 @@ def main() -> None:
               f"persistent data and velocity stage: the most ratio@256 can be)")
         print(f"per step@256: env {env:.0f} us = physics with current observations {current:.0f} us + TorchRL's "
               f"step and rollout path {path:.0f} us (an env doing nothing) + tendon_rl's own work "
-              f"{unsimulated - path:.0f} us (the env with MuJoCo's step skipped, less TorchRL's path) + the physics "
-              f"slowed between Python's steps (threads waking, caches refilled) {env - current - unsimulated:.0f} us; "
+              f"{unsimulated - path:.0f} us (the env with MuJoCo's step skipped, less TorchRL's path) + the rest, "
+              f"{env - current - unsimulated:.0f} us (physics and Python each slower interleaved than alone: caches "
+              f"refilled, threads woken); "
               f"raw stepping {raw:.0f} us")
         print(f"ratio bound@256 (the physics with current observations and TorchRL's path alone): "
               f"{np.median((1 / rows[:, 2]) / (1 / rows[:, 1] + 1 / rows[:, 3])):.3f}")
