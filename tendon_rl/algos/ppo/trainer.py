@@ -148,16 +148,15 @@ class PPO:
             lr.anneal(update)
 
     def update(self, batch: TensorDict, update: int) -> dict[str, float]:
-        """One PPO update of every run on its rollout ``[R, rollout]``, the groups at once."""
-        if len(self.learners) == 1:
-            logs = self.learners[0].update(batch, update)
-        else:
-            work = [(lr.update, batch[rows], update) for rows, lr in zip(self.groups, self.learners)]
-            # In train(), on the pool's threads at once; called on its own, one group after the other.
-            parts = ([f.result() for f in [self._pool.submit(*w) for w in work]] if self._pool is not None
-                     else [fn(*args) for fn, *args in work])
-            logs = {k: sum(lr.runs / self.runs * p[k] for lr, p in zip(self.learners, parts)) for k in parts[0]}
-        return {f"train/{k}": v for k, v in logs.items()}
+        """One PPO update of every run on its rollout ``[R, rollout]``, group after group
+        (:meth:`train` updates each group on its own thread, after its own rollout)."""
+        one = len(self.learners) == 1  # then the batch itself (GAE writes its outputs into it)
+        return self._runs_mean([lr.update(batch if one else batch[rows], update)
+                                for rows, lr in zip(self.groups, self.learners)])
+
+    def _runs_mean(self, parts: list[dict[str, float]]) -> dict[str, float]:
+        """The groups' logs (each the mean over its runs) as the mean over every run."""
+        return {f"train/{k}": sum(lr.runs / self.runs * p[k] for lr, p in zip(self.learners, parts)) for k in parts[0]}
 
     def _group_iteration(self, g: int, update: int) -> tuple[TensorDict, dict, float, float]:
         """Group g's rollout and update: its batch, its losses and the seconds of each."""
@@ -179,8 +178,7 @@ class PPO:
                                           for g in range(len(self.learners))]]
         nxt = (parts[0][0]["next"] if len(parts) == 1 else
                {k: torch.cat([p[0]["next", k] for p in parts]) for k in ("reward", "done", "diverged")})
-        logs = {f"train/{k}": sum(lr.runs / self.runs * p[1][k] for lr, p in zip(self.learners, parts))
-                for k in parts[0][1]}
+        logs = self._runs_mean([p[1] for p in parts])
         logs["time/collect"] = sum(p[2] for p in parts) / len(parts)
         logs["time/update"] = sum(p[3] for p in parts) / len(parts)
         return {"next": nxt}, logs
