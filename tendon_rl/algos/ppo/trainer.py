@@ -128,7 +128,7 @@ class PPO:
         for rows, e in zip(self.groups, self.envs):
             e.base_env.set_state(split_state(state, rows))
 
-    # One group's parts, as PPO had before groups: its env (TorchRL's, of every run), its
+    # One group's parts, as PPO had before groups: its env (TorchRL's, of its runs), its
     # rollouts, actor, critic, loss, GAE, Adam and parameters.
     env = property(lambda self: self._one("env"))
     rollouts = property(lambda self: self._one("rollouts"))
