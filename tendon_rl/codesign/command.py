@@ -42,7 +42,8 @@ TIMING = "timing.json"
 # The version of a search's numbers, part of its identity: an out of an older version is
 # refused, not mixed. 2: the held-out test's best candidate is chosen by re-scoring the best
 # of each generation on shared fresh seeds (1, unrecorded: the lowest training objective).
-NUMERICS = 2
+# 3: G2P's maps compute every sum in a fixed order (algos.ensemble's exact kernel, issue 21).
+NUMERICS = 3
 
 
 def resolve(cfg: DictConfig) -> DictConfig:
@@ -227,19 +228,14 @@ def codesign(cfg: DictConfig) -> dict:
     out = Path(cfg.out)
     prepare_out(out, cfg)
     import pandas as pd
-    import torch
 
     from tendon_rl.codesign.report import summarize, write_report
     from tendon_rl.report.schema import read_results
 
-    start, threads = time.perf_counter(), torch.get_num_threads()
-    torch.set_num_threads(cfg.threads)
-    try:
-        searched = pd.concat(search(cfg, out), ignore_index=True)
-        searched = pd.concat([searched, rescore(cfg, out, searched)], ignore_index=True)
-        results = pd.concat([searched, heldout(cfg, out, searched)], ignore_index=True)
-    finally:
-        torch.set_num_threads(threads)
+    start = time.perf_counter()
+    searched = pd.concat(search(cfg, out), ignore_index=True)
+    searched = pd.concat([searched, rescore(cfg, out, searched)], ignore_index=True)
+    results = pd.concat([searched, heldout(cfg, out, searched)], ignore_index=True)
     write_atomic(out / "results.csv", results.to_csv(index=False))
     results = read_results(out / "results.csv")
     summary = summarize(results, cfg)

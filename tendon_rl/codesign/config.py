@@ -93,8 +93,6 @@ class CodesignConfig:
     seed: int = option(0, "seeds the optimiser and every run: held-out run i is Experiment 1's run i "
                        "(seed * 1e6 + i)", rule=SEED)
     out: str = option("results/codesign", "output directory; the same command there resumes a search")
-    threads: int = option(1, "torch threads of the map training (1: fastest for these small maps, above all "
-                          "on a busy machine); no effect on the numbers", rule=integer(1))
     progress: bool = option(True, "progress lines on stderr")
     g2p: G2PConfig = field(default_factory=G2PConfig)
     walk_search: WalkSearchConfig = field(default_factory=WalkSearchConfig)
@@ -105,7 +103,7 @@ class CodesignConfig:
 
 
 # Options that change where results go or how they are computed and shown, not the numbers.
-NOT_IDENTITY = ("out", "progress", "threads")
+NOT_IDENTITY = ("out", "progress")
 
 ConfigStore.instance().store(name="codesign_schema", node=CodesignConfig)
 

@@ -23,7 +23,9 @@ class Experiment:
     # Bumped when the same config gives other numbers, so that an out computed before is
     # refused rather than resumed with old and new batches mixed. 2: G2P's map no longer
     # rounds its last outputs by their position in the batch (issue 9); PPO's value clip
-    # anneals with the ratio's, as in baselines (it stayed at 0.2: issue 15).
+    # anneals with the ratio's, as in baselines (it stayed at 0.2: issue 15). 3 (2 for
+    # elasticity): G2P's map computes every sum in a fixed order, so a run is the same alone
+    # and in any batch, on any thread count (issue 21).
     numerics: int = 1
 
 
@@ -31,15 +33,15 @@ EXPERIMENTS = {
     e.name: e
     for e in (
         Experiment("stiffness_sweep", StiffnessSweepConfig, "tendon_rl.experiments.stiffness_sweep",
-                   "paper Figs. 2 and 3", numerics=2),
+                   "paper Figs. 2 and 3", numerics=3),
         Experiment("adaptation", AdaptationConfig, "tendon_rl.experiments.adaptation", "paper Fig. 4",
-                   numerics=2),
+                   numerics=3),
         Experiment("locomotion_g2p", LocomotionG2PConfig, "tendon_rl.experiments.locomotion_g2p", "paper Fig. 5",
-                   numerics=2),
+                   numerics=3),
         Experiment("locomotion_ppo", LocomotionPPOConfig, "tendon_rl.experiments.locomotion_ppo", "paper Fig. 6",
                    numerics=2),
         Experiment("elasticity", ElasticityConfig, "tendon_rl.experiments.elasticity",
-                   "paper Figs. 2 and 3 on real tendons (issue 12)"),
+                   "paper Figs. 2 and 3 on real tendons (issue 12)", numerics=2),
 
     )
 }

@@ -17,7 +17,8 @@ from tensordict import NestedKey, TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import LossModule
 
-from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator
+from tendon_rl.algos.common import single_threaded
+from tendon_rl.algos.ensemble import EnsembleMLP, torch_generator, tree_sum
 
 
 def make_inverse_map(generators: list[torch.Generator], hidden: int = 15, inputs: int = 6,
@@ -57,7 +58,8 @@ class InverseMapLoss(LossModule):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         pred = self.inverse_map(tensordict.select(self.tensor_keys.kinematics))[self.tensor_keys.prediction]
-        mse = ((pred - tensordict[self.tensor_keys.activation]) ** 2).mean(dim=(-2, -1))
+        err = (pred - tensordict[self.tensor_keys.activation]) ** 2
+        mse = tree_sum(err.reshape(len(err), -1), 1)[:, 0] / err[0].numel()  # (a fixed order: see tree_sum)
         return TensorDict(loss_inverse_map=mse.sum(), mse=mse.detach())
 
 
@@ -66,7 +68,9 @@ class InverseMapTrainer:
 
     Adam (lr 0.01), minibatches of 32 reshuffled every epoch, a random train/validation
     split made anew at every :meth:`fit`; the optimiser state carries on between fits
-    (refinement continues training). ``rngs`` is one numpy generator per member.
+    (refinement continues training). ``rngs`` is one numpy generator per member. Its torch
+    work runs on one thread, whoever calls it (with the ensemble's exact kernel, a member's
+    numbers are then those it has alone, on any thread count).
     """
 
     def __init__(self, inverse_map: TensorDictModule, rngs: list[np.random.Generator], lr: float = 0.01,
@@ -86,6 +90,10 @@ class InverseMapTrainer:
         Returns ``train_mse`` (mean over each epoch's minibatches) and ``val_mse`` (after
         each epoch), both ``[E, epochs]``.
         """
+        with single_threaded():
+            return self._fit(data, epochs, progress)
+
+    def _fit(self, data: TensorDictBase, epochs: int, progress) -> dict[str, np.ndarray]:
         E, n = data.batch_size
         rows = torch.arange(E)[:, None]
         split = self._permutations(n)
@@ -143,4 +151,5 @@ class InverseMapTrainer:
         """Activations ``[E, T, 3]`` the maps give for kinematics ``[E, T, 6]``."""
         td = TensorDict(kinematics=torch.as_tensor(kinematics, dtype=torch.float32),
                         batch_size=kinematics.shape[:2])
-        return self.inverse_map(td)["activation_pred"].numpy()
+        with single_threaded():
+            return self.inverse_map(td)["activation_pred"].numpy()

@@ -46,7 +46,9 @@ class Learner:
         self.runs = R = len(self.shuffle)
         self.noise = NoiseStream(generators["noise"], cfg.rollout)
         sizes, init = [n_obs, *cfg.hidden], generators["init"]
-        self.mlp = EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01)
+        # (kernel "blas": PPO's numbers, Fig. 6 at n = 50 among them, were recorded with it; its
+        # shapes are checked alone and in a batch on 1 and 2 threads: tests/test_batch_independence.py)
+        self.mlp = EnsembleMLP(init, (*sizes, n_act), "tanh", None, "orthogonal", 0.01, kernel="blas")
         self.scale = StateIndependentScale(R, n_act, cfg.log_std_init)
         actor_net = TensorDictSequential(
             TensorDictModule(self.mlp, in_keys=["observation"], out_keys=["loc"]),
@@ -54,7 +56,7 @@ class Learner:
         self.actor = ProbabilisticActor(actor_net, in_keys=["loc", "scale"], distribution_class=RunNormal,
                                         distribution_kwargs={"noise": self.noise},
                                         return_log_prob=True, spec=action_spec)
-        self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0),
+        self.critic = ValueOperator(EnsembleMLP(init, (*sizes, 1), "tanh", None, "orthogonal", 1.0, kernel="blas"),
                                     in_keys=["observation"])
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=self.critic, average_gae=False)
         # Per-sample terms (reduction "none"): each run's mean, summed over runs, so every
