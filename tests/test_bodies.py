@@ -217,16 +217,28 @@ def test_the_sweep_report_of_another_body_tests_claim_1_and_says_why_claim_2_doe
     assert all(r.startswith("not applicable to body=myoelbow: its mid-range (2k-10k N/m) is the leg's") for r in reasons)
 
 
-def test_a_motorfinger_run_recorded_with_the_old_targets_is_run_again_and_the_other_bodies_keep_their_ids():
+def test_a_run_recorded_before_a_numbers_version_is_another_run():
+    """A G2P run's identity holds the algorithm's numbers version and, for motorfinger (whose
+    targets changed), the body's: runs recorded before either was raised get other ids, so
+    they are run again rather than found complete."""
     from helpers import config
 
+    from tendon_rl import algos, identity
+    from tendon_rl.train import identity as run_identity
     from tendon_rl.train import run_id
 
-    # ids recorded last session (runs of `train algo=g2p body=B stiffness=500 seed=0`)
-    assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) == "air-k500-s0-7ac65d124b"
-    assert run_id(config("algo=g2p", "body=myofinger", "stiffness=500")) == "air-k500-s0-8bd8598839"
-    new = run_id(config("algo=g2p", "body=motorfinger", "stiffness=500"))
-    assert new.startswith("air-k500-s0-") and new != "air-k500-s0-f889cbf9e8"
+    g2p = algos.registry.get("g2p").numerics
+    assert g2p >= 2
+    for name in ("myoelbow", "myofinger", "motorfinger"):
+        held = run_identity(config("algo=g2p", f"body={name}", "stiffness=500"))
+        assert held["numerics"] == g2p
+        before = {k: v for k, v in held.items() if k != "numerics"}
+        assert identity.digest(before) != identity.digest(held)
+    assert run_identity(config("algo=g2p", "body=motorfinger"))["body"]["numerics"] == identity.BODY_NUMERICS["motorfinger"]
+    assert "numerics" not in run_identity(config("algo=g2p", "body=myoelbow"))["body"]
+    # ids recorded before G2P's numbers version 2 (`train algo=g2p body=B stiffness=500 seed=0`)
+    assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) != "air-k500-s0-7ac65d124b"
+    assert run_id(config("algo=g2p", "body=myofinger", "stiffness=500")) != "air-k500-s0-8bd8598839"
 
 
 def test_body_reach_sets_the_range_an_mjcf_bodys_targets_span_and_is_refused_in_one_line_where_wrong(tmp_path):
@@ -250,7 +262,8 @@ def test_body_reach_sets_the_range_an_mjcf_bodys_targets_span_and_is_refused_in_
     plain = config("algo=g2p", "body=mjcf", f"body.path={path}")
     reached = config("algo=g2p", "body=mjcf", f"body.path={path}", "body.reach={hinge:[-0.2,0.6]}")
     assert run_id(plain) != run_id(reached)
-    assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) == "air-k500-s0-7ac65d124b"  # unchanged
+    from tendon_rl.train import identity as run_identity  # without body.reach, no reach in the identity
+    assert "reach" not in run_identity(config("algo=g2p", "body=myoelbow", "stiffness=500"))["body"]
     for override, message in (
             ("body.reach={elbow:[0,1]}", r"^body.reach names 'elbow', not a tracked joint of body=mjcf \(tracked: hinge\)$"),
             ("body.reach={hinge:[0.6,-0.2]}", "^body.reach must be null or a mapping of joint names to"),
