@@ -59,9 +59,10 @@ class TendonLegEnv(EnvBase):
 
     Each simulation has its own random stream (reset noise, point-to-point targets),
     spawned from ``seed``, or from ``seed[i]`` alone when a seed per simulation is given
-    (then a simulation behaves the same in any batch); actions are muscle activations
-    in [0, 1]: one outside is an error, unless ``clip_actions`` (then it is clipped to
-    the muscles' control range, as in the published runs).
+    (then a simulation behaves the same in any batch); actions hold one control per
+    actuator of the body (the leg's muscle activations, in [0, 1]), by the body's rules
+    (:attr:`actions`): one outside its actuator's control range is an error, unless
+    ``clip_actions`` (then it is clipped to that range, as in the published runs).
     """
 
     def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=None,
@@ -99,8 +100,7 @@ class TendonLegEnv(EnvBase):
         # The actuators an action drives (None: all of the model's, in order).
         acts = self.layout.actuators
         self._ctrl_ids = None if np.array_equal(acts, np.arange(self.model.nu)) else acts
-        lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
-        self._ctrl_low, self._ctrl_high = torch.as_tensor(lo, dtype=torch.float32), torch.as_tensor(hi, dtype=torch.float32)
+        self.actions = self.layout.actions
         self._state = {f: self.sim.bind(f) for f in ("qpos", "qvel", "act", "ctrl")}
         self._derived = {f: self.sim.bind(f) for f in ("ten_length", "ten_velocity", "actuator_force")}
         self._steps = np.zeros(n, dtype=np.int64)
@@ -145,19 +145,17 @@ class TendonLegEnv(EnvBase):
             {k: Unbounded(shape=(n, *s), dtype=torch.float32) for k, s in shapes.items()},
             shape=(n,),
         )
-        if self.layout.is_leg:
-            self.action_spec = Bounded(low=0.0, high=1.0, shape=(n, self.model.nu), dtype=torch.float32)
-        else:  # each actuator's control range
-            m = len(self.layout.actuators)
-            self.action_spec = Bounded(low=self._ctrl_low.expand(n, m), high=self._ctrl_high.expand(n, m),
-                                       shape=(n, m), dtype=torch.float32)
-        # What each step checks and draws against, read once: a spec lookup costs about
-        # as much as the check.
+        # each actuator's control range, as the body's rules hold it in float32
+        m, rules = self.actions.size, self.actions
+        self.action_spec = Bounded(low=torch.from_numpy(rules.low.copy()).expand(n, m),
+                                   high=torch.from_numpy(rules.high.copy()).expand(n, m),
+                                   shape=(n, m), dtype=torch.float32)
+        # What each step draws against, read once: a spec lookup costs about as much as the check.
         self._action_shape = tuple(self.action_spec.shape)
         self._action_low, self._action_high = self.action_spec.space.low, self.action_spec.space.high
         self._action_span = self._action_high - self._action_low
-        self._action_bounds = ((0.0, 1.0) if self.layout.is_leg
-                               else (self._ctrl_low.numpy(), self._ctrl_high.numpy()))
+        # [0, 1) is the draw itself: no affine map (it would give the same numbers, slower)
+        self._unit_actions = rules.common == (0.0, 1.0)
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(
             {k: Binary(n=1, shape=(n, 1), dtype=torch.bool)
@@ -182,6 +180,38 @@ class TendonLegEnv(EnvBase):
         self._seed_streams(seed)
         self._resuming = None
         self._reset_sims(np.arange(self.num_envs))
+
+    def set_streams(self, ids, streams) -> None:
+        """Give simulations ``ids`` the random ``streams`` (one ``np.random.Generator`` or
+        ``RandomState`` each), which their resets draw from from now on (reset noise,
+        point-to-point targets). The gymnasium vector env gives each sub-environment the
+        single env's ``RandomState(seed)`` this way. Nothing is reset: :meth:`restart` them."""
+        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
+        streams = list(streams)
+        if len(streams) != len(ids):
+            raise ValueError(f"streams must hold one random stream per simulation of ids ({len(ids)}); "
+                             f"got {len(streams)}")
+        if len(ids) and not (0 <= ids.min() and ids.max() < self.num_envs):
+            raise ValueError(f"ids must be simulations of this env, 0 to {self.num_envs - 1}; got {ids.tolist()}")
+        for i, stream in zip(ids, streams):
+            if not isinstance(stream, (np.random.Generator, np.random.RandomState)):
+                raise ValueError(f"streams must be numpy Generators or RandomStates; got {type(stream).__name__}")
+            self._rngs[i] = stream
+
+    @property
+    def episode_steps(self) -> np.ndarray:
+        """Control steps each simulation has taken in its episode, ``[num_envs]`` int64 (read-only)."""
+        out = self._steps.view()
+        out.flags.writeable = False
+        return out
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """Which simulations diverged in their episode, ``[num_envs]`` bool (read-only): such an
+        episode ends, terminated; a reset clears it."""
+        out = self._diverged.view()
+        out.flags.writeable = False
+        return out
 
     # simulation ----------------------------------------------------------
     def _reset_sims(self, ids: np.ndarray) -> None:
@@ -247,15 +277,14 @@ class TendonLegEnv(EnvBase):
         sample (``qpos`` always), ``{name: [num_envs, T, ...]}``, and which diverged (a
         diverged simulation's records are not to be used). The env is reset afterwards.
         """
-        a = T.check_action(activations, layout=self.layout)
+        a = self.actions.check(activations)
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int32)
         n, steps = a.shape[0], a.shape[1]
         if n != len(ids):
             raise ValueError(f"activations must have one row per simulation played ({len(ids)}); got {n}")
         self._reset_sims(ids)
         before = T.warning_count(self.sim.warning[ids])
-        clipped = (np.clip(a, 0.0, 1.0) if self.layout.is_leg
-                   else np.clip(a, self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]))
+        clipped = self.actions.clip(a)
         if self._ctrl_ids is not None:
             full = np.zeros((*a.shape[:2], self.model.nu))
             full[..., self._ctrl_ids] = clipped
@@ -328,25 +357,18 @@ class TendonLegEnv(EnvBase):
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get("action").detach().cpu().numpy()
         if action.shape != self._action_shape:
-            T.check_action(action, shape=self._action_shape, layout=self.layout)  # raises
-        if not (np.isfinite(action).all() if self.clip_actions else self._in_range(action)):
-            T.check_action(action, clip=self.clip_actions, layout=self.layout)  # raises, naming the problem
+            self.actions.check(action, shape=self._action_shape)  # raises
+        if not (np.isfinite(action).all() if self.clip_actions else self.actions.in_range(action)):
+            self.actions.check(action, clip=self.clip_actions)  # raises, naming the problem
         obs, reward, done = self.advance(action)
         return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
-
-    def _in_range(self, action: np.ndarray) -> bool:
-        # Against the spec's float32 bounds, as the spec itself compares; NaN is never in range.
-        low, high = self._action_bounds
-        return bool(low <= action.min() and action.max() <= high) if self.layout.is_leg else \
-            bool((action >= low).all() and (action <= high).all())
 
     def rand_action(self, tensordict: TensorDict | None = None) -> TensorDict:
         """TorchRL's random action (the policy of ``rollout()`` without one): the numbers
         the action spec's ``rand()`` draws from torch's generator, written as ``"action"``
         without building a TensorDict of them first (a large share of a step)."""
-        low, high = self._action_bounds
         action = torch.empty(self._action_shape).uniform_()
-        if not self.layout.is_leg:  # the spec's affine map and clamps; the leg's [0, 1) is the draw itself
+        if not self._unit_actions:  # the spec's affine map and clamps
             action = action * self._action_span + self._action_low
             action = torch.where(action > self._action_high, self._action_high, action)
             action = torch.where(action < self._action_low, self._action_low, action)
@@ -356,8 +378,8 @@ class TendonLegEnv(EnvBase):
         return tensordict
 
     def advance(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
-        """One control step of every simulation with checked ``[num_envs, 3]`` activations,
-        in numpy: the observation entries, the float64 reward ``[num_envs]`` and the done
+        """One control step of every simulation with checked ``[num_envs, m]`` controls (one
+        per actuator, :attr:`actions`), in numpy: the observation entries, the float64 reward ``[num_envs]`` and the done
         flags ``[num_envs, 3]`` (done, terminated, truncated). The step of :meth:`step`,
         and of the gymnasium vector env (:mod:`tendon_rl.envs.vector`)."""
         s, chassis = self._state, self.layout.chassis

@@ -93,9 +93,10 @@ class TendonLegGymEnv(gymnasium.Env):
         self.observation_space = spaces.Dict(
             {k: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float32) for k, s in spec.items()},
             sort_keys=False)
-        a = self._env.action_spec()
-        self.action_space = spaces.Box(a.minimum.astype(np.float32), a.maximum.astype(np.float32),
-                                       shape=a.shape, dtype=np.float32)
+        # the body's actuators' control ranges, as every interface holds them
+        self._rules = self.physics.layout.actions
+        self.action_space = spaces.Box(self._rules.low, self._rules.high, shape=(self._rules.size,),
+                                       dtype=np.float32)
 
     # access to what is underneath --------------------------------------------
     @property
@@ -125,7 +126,8 @@ class TendonLegGymEnv(gymnasium.Env):
         if self._episode_over:
             raise gymnasium.error.ResetNeeded(
                 "the episode is over (or never started): call reset() before step()")
-        # The task checks the action (shape, NaN/Inf -> ValueError) before touching the state.
+        # The task checks the action (the body's rules: shape, NaN/Inf -> ValueError) before
+        # touching the state.
         time_step = self._env.step(np.asarray(action))
         obs = self._observation(time_step.observation)
         diverged = bool(self.physics.diverged)
@@ -134,10 +136,9 @@ class TendonLegGymEnv(gymnasium.Env):
         terminated = diverged or (time_step.last() and time_step.discount == 0.0)
         truncated = time_step.last() and not terminated
         self._episode_over = time_step.last()
-        # Activations outside [0, 1] (controls outside their range) are clipped by MuJoCo (gymnasium's Box convention);
-        # info says when that happened.
-        a, low, high = np.asarray(action), self.action_space.low, self.action_space.high
-        clipped = bool(((a < low) | (a > high)).any())
+        # Controls outside their actuator's range (the leg's activations outside [0, 1]) are
+        # clipped by MuJoCo (gymnasium's Box convention); info says when that happened.
+        clipped = bool(self._rules.clipped(np.asarray(action)))
         return obs, float(time_step.reward), bool(terminated), bool(truncated), {"diverged": diverged,
                                                                                   "action_clipped": clipped}
 

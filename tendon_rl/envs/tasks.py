@@ -8,6 +8,7 @@ leading simulation axis ``[N, ...]``; a single simulation is ``N = 1``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -15,6 +16,7 @@ import numpy as np
 
 from tendon_rl import targets
 from tendon_rl.envs import bodies
+from tendon_rl.envs.actions import ActionRules
 from tendon_rl.envs.model import TENDONS, check_choice
 
 # Physics timestep of the published runs: 100 Hz.
@@ -161,6 +163,12 @@ class Layout:
                    target_range=bodies.target_range(b, p.joints, model.jnt_range[joint_ids]),
                    ctrlrange=model.actuator_ctrlrange[actuators].copy())
 
+    @functools.cached_property
+    def actions(self) -> ActionRules:
+        """The body's action rules (shape, range, clipping, the messages naming its
+        actuators), which every interface asks."""
+        return ActionRules(self.actuator_names, self.ctrlrange, muscles=self.act is not None)
+
 
 def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]:
     """Names and per-simulation shapes of the observation entries (:func:`observation_names`
@@ -276,38 +284,15 @@ def initial_state(model: mujoco.MjModel, task: Task, rng) -> tuple[np.ndarray, n
     return qpos, qvel
 
 
+# The leg's muscles, for a check without a layout: activations in [0, 1].
+_LEG_ACTIONS = ActionRules(TENDONS, [[0.0, 1.0]] * len(TENDONS), muscles=True)
+
+
 def check_action(action, shape: tuple[int, ...] | None = None, clip: bool = True,
                  layout: Layout | None = None) -> np.ndarray:
-    """Actions as float64 of ``shape`` (one control per actuator of the body in the last
-    axis, the leg's muscles T0, T1, T2 by default; any leading axes when ``shape`` is None).
-    A wrong shape, NaN or Inf is an error, and so is a value outside the actuators'
-    control range ([0, 1] for muscles) unless ``clip`` (then MuJoCo clips it, as the
-    published runs did: ``ctrllimited``)."""
-    a = np.asarray(action, dtype=np.float64)
-    leg = layout is None or layout.is_leg
-    names = ", ".join(TENDONS if layout is None else layout.actuator_names)
-    what = "one activation per muscle" if leg else "one control per actuator"
-    if shape is not None and a.shape != tuple(shape):
-        per_sim = f" for each of {shape[0]} simulations" if len(shape) > 1 else ""
-        raise ValueError(f"action must have shape {tuple(shape)}: {what} ({names})"
-                         f"{per_sim}; got shape {a.shape}")
-    m = len(TENDONS) if layout is None else len(layout.actuators)
-    if shape is None and (a.ndim == 0 or a.shape[-1] != m):
-        raise ValueError(f"action must have {m} {'muscle activations' if leg else 'actuator controls'} ({names}) "
-                         f"in its last axis; got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"action contains NaN or Inf; {'activations' if leg else 'controls'} must be finite "
-                         f"numbers in {'[0, 1]' if leg else 'their control range'}")
-    if leg:
-        if not clip and not ((a >= 0) & (a <= 1)).all():
-            raise ValueError(f"action holds activations outside [0, 1] (from {a.min():.4g} to {a.max():.4g}); "
-                             "activations must be in [0, 1], or make the env with clip_actions=True to have "
-                             "them clipped to the muscles' control range")
-    elif not clip and not ((a >= layout.ctrlrange[:, 0]) & (a <= layout.ctrlrange[:, 1])).all():
-        ranges = ", ".join(f"{n} [{lo:g}, {hi:g}]" for n, (lo, hi) in zip(layout.actuator_names, layout.ctrlrange))
-        raise ValueError(f"action holds controls outside the actuators' control range ({ranges}); make the env "
-                         "with clip_actions=True to have them clipped to it")
-    return a
+    """Actions as float64 of ``shape`` by ``layout``'s :attr:`Layout.actions` (the leg's
+    muscles T0, T1, T2 when None): see :meth:`tendon_rl.envs.actions.ActionRules.check`."""
+    return (_LEG_ACTIONS if layout is None else layout.actions).check(action, shape=shape, clip=clip)
 
 
 def warning_count(warnings: np.ndarray) -> np.ndarray:

@@ -40,10 +40,8 @@ def single_spaces(task: T.Task, layout: T.Layout) -> tuple[spaces.Dict, spaces.B
     """The observation and action spaces of one simulation, as the single gymnasium env's."""
     obs = spaces.Dict({k: spaces.Box(-np.inf, np.inf, shape=s, dtype=np.float32)
                        for k, s in T.observation_shapes(layout, task).items()}, sort_keys=False)
-    if layout.is_leg:
-        return obs, spaces.Box(0.0, 1.0, shape=(3,), dtype=np.float32)
-    lo, hi = layout.ctrlrange[:, 0].astype(np.float32), layout.ctrlrange[:, 1].astype(np.float32)
-    return obs, spaces.Box(lo, hi, shape=lo.shape, dtype=np.float32)
+    rules = layout.actions  # each actuator's control range, in the body's actuator order
+    return obs, spaces.Box(rules.low, rules.high, shape=(rules.size,), dtype=np.float32)
 
 
 class TendonLegVectorEnv(VectorEnv):
@@ -92,7 +90,8 @@ class TendonLegVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
         # One stream per sub-environment, the single env's: a RandomState, seeded by
         # reset(seed=...), from the OS until then (as dm_control's random=None).
-        self._core._rngs = [np.random.RandomState() for _ in range(n)]
+        self._core.set_streams(np.arange(n), [np.random.RandomState() for _ in range(n)])
+        self._rules = self._core.actions
         self._autoreset = np.zeros(n, dtype=bool)
         self._started = False
 
@@ -133,16 +132,14 @@ class TendonLegVectorEnv(VectorEnv):
             if not self._started:
                 raise ValueError("options['reset_mask'] needs a first reset() of every sub-environment")
         ids = np.flatnonzero(mask)
-        for i in ids:
-            if seeds[i] is not None:
-                self._core._rngs[i] = np.random.RandomState(seeds[i])
-        self._core._reset_sims(ids)
+        seeded = [i for i in ids if seeds[i] is not None]
+        self._core.set_streams(seeded, [np.random.RandomState(seeds[i]) for i in seeded])
+        fresh = self._observations(self._core.restart(ids))
         self._autoreset[ids] = False
         self._started = True
         if mask.all():
-            self._obs = self._observations(self._core._observation())
+            self._obs = fresh
         else:
-            fresh = self._observations(self._core._observation())
             for k, v in self._obs.items():
                 v[ids] = fresh[k][ids]
         return {k: v.copy() for k, v in self._obs.items()}, {"diverged": np.zeros(self.num_envs, dtype=bool),
@@ -151,19 +148,19 @@ class TendonLegVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise ValueError("call reset() before step()")
-        # A wrong shape, NaN or Inf: a ValueError, before the state changes.
-        a = T.check_action(actions, shape=self.action_space.shape)
+        # A wrong shape, NaN or Inf: a ValueError naming the body's actuators, before the state changes.
+        a = self._rules.check(actions, shape=self.action_space.shape)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
             raise ValueError(f"sub-environments {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                              "with autoreset_mode=Disabled, reset them (reset(options={'reset_mask': ...})) "
                              "before stepping")
-        clipped = ((a < 0) | (a > 1)).any(axis=1)
+        clipped = self._rules.clipped(a)  # out of the actuators' control ranges
         obs, reward, done = self._core.advance(a)
         obs = self._observations(obs)
         terminated, truncated = done[:, 1].copy(), done[:, 2].copy()
         if self.max_episode_steps is not None:
-            truncated |= self._core._steps >= self.max_episode_steps  # as gymnasium's TimeLimit
-        diverged = self._core._diverged.copy()
+            truncated |= self._core.episode_steps >= self.max_episode_steps  # as gymnasium's TimeLimit
+        diverged = self._core.diverged.copy()
         stepped = np.ones(self.num_envs, dtype=bool)
         infos: dict[str, Any] = {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
@@ -195,8 +192,7 @@ class TendonLegVectorEnv(VectorEnv):
     def _restart(self, ids: np.ndarray, obs: dict[str, np.ndarray]) -> None:
         """Reset sub-environments ``ids`` (their streams go on) and put their first
         observation into ``obs``."""
-        self._core._reset_sims(ids)
-        fresh = self._observations(self._core._observation())
+        fresh = self._observations(self._core.restart(ids))
         for k, v in obs.items():
             v[ids] = fresh[k][ids]
 
