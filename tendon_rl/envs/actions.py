@@ -18,7 +18,7 @@ adapter, the dm_control domain):
     a = rules.check(action, shape=(3,))  # float64, or a ValueError naming T0, T1, T2
     info["action_clipped"] = bool(rules.clipped(a))
 
-:attr:`tendon_rl.envs.tasks.Layout.actions` gives a body's rules from its model.
+:attr:`tendon_rl.envs.tasks.Layout.action_rules` gives a body's rules from its model.
 """
 
 from __future__ import annotations

@@ -61,7 +61,7 @@ class TendonLegEnv(EnvBase):
     spawned from ``seed``, or from ``seed[i]`` alone when a seed per simulation is given
     (then a simulation behaves the same in any batch); actions hold one control per
     actuator of the body (the leg's muscle activations, in [0, 1]), by the body's rules
-    (:attr:`actions`): one outside its actuator's control range is an error, unless
+    (:attr:`action_rules`): one outside its actuator's control range is an error, unless
     ``clip_actions`` (then it is clipped to that range, as in the published runs).
     """
 
@@ -100,7 +100,8 @@ class TendonLegEnv(EnvBase):
         # The actuators an action drives (None: all of the model's, in order).
         acts = self.layout.actuators
         self._ctrl_ids = None if np.array_equal(acts, np.arange(self.model.nu)) else acts
-        self.actions = self.layout.actions
+        # the body's action rules (shape, range, clipping), which every interface asks
+        self.action_rules = self.layout.action_rules
         self._state = {f: self.sim.bind(f) for f in ("qpos", "qvel", "act", "ctrl")}
         self._derived = {f: self.sim.bind(f) for f in ("ten_length", "ten_velocity", "actuator_force")}
         self._steps = np.zeros(n, dtype=np.int64)
@@ -146,7 +147,7 @@ class TendonLegEnv(EnvBase):
             shape=(n,),
         )
         # each actuator's control range, as the body's rules hold it in float32
-        m, rules = self.actions.size, self.actions
+        m, rules = self.action_rules.size, self.action_rules
         self.action_spec = Bounded(low=torch.from_numpy(rules.low.copy()).expand(n, m),
                                    high=torch.from_numpy(rules.high.copy()).expand(n, m),
                                    shape=(n, m), dtype=torch.float32)
@@ -277,14 +278,14 @@ class TendonLegEnv(EnvBase):
         sample (``qpos`` always), ``{name: [num_envs, T, ...]}``, and which diverged (a
         diverged simulation's records are not to be used). The env is reset afterwards.
         """
-        a = self.actions.check(activations)
+        a = self.action_rules.check(activations)
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int32)
         n, steps = a.shape[0], a.shape[1]
         if n != len(ids):
             raise ValueError(f"activations must have one row per simulation played ({len(ids)}); got {n}")
         self._reset_sims(ids)
         before = T.warning_count(self.sim.warning[ids])
-        clipped = self.actions.clip(a)
+        clipped = self.action_rules.clip(a)
         if self._ctrl_ids is not None:
             full = np.zeros((*a.shape[:2], self.model.nu))
             full[..., self._ctrl_ids] = clipped
@@ -357,9 +358,9 @@ class TendonLegEnv(EnvBase):
     def _step(self, tensordict: TensorDict) -> TensorDict:
         action = tensordict.get("action").detach().cpu().numpy()
         if action.shape != self._action_shape:
-            self.actions.check(action, shape=self._action_shape)  # raises
-        if not (np.isfinite(action).all() if self.clip_actions else self.actions.in_range(action)):
-            self.actions.check(action, clip=self.clip_actions)  # raises, naming the problem
+            self.action_rules.check(action, shape=self._action_shape)  # raises
+        if not (np.isfinite(action).all() if self.clip_actions else self.action_rules.in_range(action)):
+            self.action_rules.check(action, clip=self.clip_actions)  # raises, naming the problem
         obs, reward, done = self.advance(action)
         return self._tensordict(obs, done, reward=torch.from_numpy(reward.astype(np.float32)[:, None]))
 
@@ -379,7 +380,8 @@ class TendonLegEnv(EnvBase):
 
     def advance(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
         """One control step of every simulation with checked ``[num_envs, m]`` controls (one
-        per actuator, :attr:`actions`), in numpy: the observation entries, the float64 reward ``[num_envs]`` and the done
+        per actuator, :attr:`action_rules`), in numpy: the observation entries, the float64
+        reward ``[num_envs]`` and the done
         flags ``[num_envs, 3]`` (done, terminated, truncated). The step of :meth:`step`,
         and of the gymnasium vector env (:mod:`tendon_rl.envs.vector`)."""
         s, chassis = self._state, self.layout.chassis

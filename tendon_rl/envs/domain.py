@@ -165,20 +165,19 @@ class LegTask(base.Task):
 
     def before_step(self, action, physics: Physics):
         layout = physics.layout
-        a = T.check_action(action, shape=(len(layout.actuators),), layout=layout)
+        rules = layout.action_rules
+        a = rules.check(action, shape=(rules.size,))  # the body's rules, before anything changes
         self._x_before = physics.chassis_x()
-        if layout.is_leg:
-            super().before_step(a, physics)
-        else:  # the body's actuators, in its order; any others rest
-            physics.data.ctrl[:] = 0.0
-            physics.data.ctrl[layout.actuators] = a
+        # the body's actuators, in its order (the leg's: all of them); any others rest
+        physics.data.ctrl[:] = 0.0
+        physics.data.ctrl[layout.actuators] = a
 
     def action_spec(self, physics: Physics):
-        layout = physics.layout
-        if layout.is_leg:
-            return super().action_spec(physics)
-        return specs.BoundedArray((len(layout.actuators),), np.float64, layout.ctrlrange[:, 0],
-                                  layout.ctrlrange[:, 1], name="\t".join(layout.actuator_names))
+        """Each actuator's control range, named by the body's actuators in action order
+        (tab-separated, as dm_control's composer names one)."""
+        rules = physics.layout.action_rules
+        return specs.BoundedArray((rules.size,), np.float64, rules.ctrlrange[:, 0], rules.ctrlrange[:, 1],
+                                  name="\t".join(rules.names))
 
     def after_step(self, physics: Physics):
         self._step += 1

@@ -93,9 +93,9 @@ class TendonLegGymEnv(gymnasium.Env):
         self.observation_space = spaces.Dict(
             {k: spaces.Box(-np.inf, np.inf, shape=s.shape, dtype=np.float32) for k, s in spec.items()},
             sort_keys=False)
-        # the body's actuators' control ranges, as every interface holds them
-        self._rules = self.physics.layout.actions
-        self.action_space = spaces.Box(self._rules.low, self._rules.high, shape=(self._rules.size,),
+        # the body's action rules (its actuators' control ranges), which every interface asks
+        self.action_rules = self.physics.layout.action_rules
+        self.action_space = spaces.Box(self.action_rules.low, self.action_rules.high, shape=(self.action_rules.size,),
                                        dtype=np.float32)
 
     # access to what is underneath --------------------------------------------
@@ -138,7 +138,7 @@ class TendonLegGymEnv(gymnasium.Env):
         self._episode_over = time_step.last()
         # Controls outside their actuator's range (the leg's activations outside [0, 1]) are
         # clipped by MuJoCo (gymnasium's Box convention); info says when that happened.
-        clipped = bool(self._rules.clipped(np.asarray(action)))
+        clipped = bool(self.action_rules.clipped(np.asarray(action)))
         return obs, float(time_step.reward), bool(terminated), bool(truncated), {"diverged": diverged,
                                                                                   "action_clipped": clipped}
 

@@ -164,7 +164,7 @@ class Layout:
                    ctrlrange=model.actuator_ctrlrange[actuators].copy())
 
     @functools.cached_property
-    def actions(self) -> ActionRules:
+    def action_rules(self) -> ActionRules:
         """The body's action rules (shape, range, clipping, the messages naming its
         actuators), which every interface asks."""
         return ActionRules(self.actuator_names, self.ctrlrange, muscles=self.act is not None)
@@ -226,7 +226,9 @@ def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_
     ``-gear x actuator_force``; the parallel spring adds its tension (:func:`spring_tension`)
     and the damper ``b dL/dt``. With series-elastic tendons the lengths are the
     chassis-to-bone paths', and the stored energy includes the series springs' ½ k s².
-    Motors have no activation state: their ``activation`` is their control (``ctrl``).
+    Motors have no activation state: their ``activation`` is the control they apply,
+    ``ctrl`` clipped to its range as MuJoCo clips it (an out-of-range action is observed as
+    the clipped action it steps as).
     """
     n = len(layout.tendons)
     if layout.is_leg:  # the springs' tendons come first
@@ -240,7 +242,7 @@ def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_
         s = qpos[:, layout.series]
         energy = energy + 0.5 * layout.series_stiffness * s * s
     if layout.act is None:
-        activation = np.array(ctrl[:, layout.actuators])
+        activation = np.clip(ctrl[:, layout.actuators], layout.ctrlrange[:, 0], layout.ctrlrange[:, 1])
     else:
         activation = np.array(act if layout.is_leg else act[:, layout.act])
     obs = {
@@ -290,9 +292,9 @@ _LEG_ACTIONS = ActionRules(TENDONS, [[0.0, 1.0]] * len(TENDONS), muscles=True)
 
 def check_action(action, shape: tuple[int, ...] | None = None, clip: bool = True,
                  layout: Layout | None = None) -> np.ndarray:
-    """Actions as float64 of ``shape`` by ``layout``'s :attr:`Layout.actions` (the leg's
+    """Actions as float64 of ``shape`` by ``layout``'s :attr:`Layout.action_rules` (the leg's
     muscles T0, T1, T2 when None): see :meth:`tendon_rl.envs.actions.ActionRules.check`."""
-    return (_LEG_ACTIONS if layout is None else layout.actions).check(action, shape=shape, clip=clip)
+    return (_LEG_ACTIONS if layout is None else layout.action_rules).check(action, shape=shape, clip=clip)
 
 
 def warning_count(warnings: np.ndarray) -> np.ndarray:

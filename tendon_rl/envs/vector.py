@@ -40,7 +40,7 @@ def single_spaces(task: T.Task, layout: T.Layout) -> tuple[spaces.Dict, spaces.B
     """The observation and action spaces of one simulation, as the single gymnasium env's."""
     obs = spaces.Dict({k: spaces.Box(-np.inf, np.inf, shape=s, dtype=np.float32)
                        for k, s in T.observation_shapes(layout, task).items()}, sort_keys=False)
-    rules = layout.actions  # each actuator's control range, in the body's actuator order
+    rules = layout.action_rules  # each actuator's control range, in the body's actuator order
     return obs, spaces.Box(rules.low, rules.high, shape=(rules.size,), dtype=np.float32)
 
 
@@ -91,7 +91,7 @@ class TendonLegVectorEnv(VectorEnv):
         # One stream per sub-environment, the single env's: a RandomState, seeded by
         # reset(seed=...), from the OS until then (as dm_control's random=None).
         self._core.set_streams(np.arange(n), [np.random.RandomState() for _ in range(n)])
-        self._rules = self._core.actions
+        self.action_rules = self._core.action_rules  # the body's (shape, range, clipping)
         self._autoreset = np.zeros(n, dtype=bool)
         self._started = False
 
@@ -149,12 +149,12 @@ class TendonLegVectorEnv(VectorEnv):
         if not self._started:
             raise ValueError("call reset() before step()")
         # A wrong shape, NaN or Inf: a ValueError naming the body's actuators, before the state changes.
-        a = self._rules.check(actions, shape=self.action_space.shape)
+        a = self.action_rules.check(actions, shape=self.action_space.shape)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
             raise ValueError(f"sub-environments {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                              "with autoreset_mode=Disabled, reset them (reset(options={'reset_mask': ...})) "
                              "before stepping")
-        clipped = self._rules.clipped(a)  # out of the actuators' control ranges
+        clipped = self.action_rules.clipped(a)  # out of the actuators' control ranges
         obs, reward, done = self._core.advance(a)
         obs = self._observations(obs)
         terminated, truncated = done[:, 1].copy(), done[:, 2].copy()
