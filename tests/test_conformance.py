@@ -479,3 +479,33 @@ def test_every_interface_gives_the_same_numbers_from_the_same_seed_and_controls(
         assert (np.abs(rew - ref_rew) <= bound).all()
         np.testing.assert_array_equal(term, ref_term)
         np.testing.assert_array_equal(trunc, ref_trunc)
+
+
+# the public pieces the interfaces share --------------------------------------------------------
+
+def test_the_action_rules_and_the_batched_envs_public_api_refuse_bad_input_in_one_line():
+    from tendon_rl.envs import ActionRules
+
+    for bad in ([[0.0, 1.0]], [[1.0, 0.0]] * 2, [[0.0, np.nan]] * 2):
+        with pytest.raises(ValueError, match=r"^ctrlrange must hold a finite \[low, high\] with low <= high for "
+                                             r"each of the 2 actuators \(a, b\); got"):
+            ActionRules(("a", "b"), bad)
+    rules = ActionRules(("a", "b"), [[-1.0, 0.0], [0.0, 2.0]])
+    np.testing.assert_array_equal(rules.clipped(np.array([[-1, 2], [0.5, 1], [-1, 2.5], [np.nan, 0]])),
+                                  [False, True, True, True])
+    with pytest.raises(ValueError, match=r"^action holds controls outside the actuators' control range "
+                                         r"\(a \[-1, 0\], b \[0, 2\]\); make the env with clip_actions=True"):
+        rules.check([0.5, 1.0], clip=False)
+    env = make_env("p2p", num_envs=2, seed=0)
+    with pytest.raises(ValueError, match=r"^streams must hold one random stream per simulation of ids \(2\); got 1$"):
+        env.set_streams([0, 1], [np.random.RandomState(0)])
+    with pytest.raises(ValueError, match=r"^ids must be simulations of this env, 0 to 1; got \[2\]$"):
+        env.set_streams([2], [np.random.RandomState(0)])
+    with pytest.raises(ValueError, match=r"^streams must be numpy Generators or RandomStates; got int$"):
+        env.set_streams([0], [0])
+    td = env.reset()
+    td["action"] = torch.full((2, 3), 0.5)
+    env.step(td)
+    assert env.episode_steps.tolist() == [1, 1] and env.diverged.tolist() == [False, False]
+    with pytest.raises(ValueError, match="read-only"):
+        env.episode_steps[0] = 0

@@ -2,6 +2,8 @@
 
 - :func:`make_model` — the ``mujoco.MjModel`` of a variant (``air``, ``walk``, ``gantry``).
 - :func:`make_env` — a batched TorchRL env of N simulations.
+- :class:`ActionRules` — a body's action rules (shape, range, clipping), which every
+  interface asks (``env.action_rules``).
 - :mod:`tendon_rl.envs.domain` — the dm_control domain (``SUITE``).
 - :mod:`tendon_rl.envs.gym` — the gymnasium env; ids ``tendon_rl/TendonLeg<Task>-v0``,
   registered on ``import tendon_rl``.
@@ -19,6 +21,7 @@ from __future__ import annotations
 import importlib
 
 _LAZY = {
+    "ActionRules": "tendon_rl.envs.actions",
     "TendonLegEnv": "tendon_rl.envs.batched",
     "make_env": "tendon_rl.envs.batched",
     "PUBLISHED_STIFFNESS": "tendon_rl.envs.model",
@@ -28,7 +31,7 @@ _LAZY = {
     "TASKS": "tendon_rl.envs.tasks",
 }
 
-__all__ = ["TASKS", "PUBLISHED_STIFFNESS", "VARIANTS", "TendonLegEnv", "make_env", "make_model", "model_xml"]
+__all__ = ["ActionRules", "TASKS", "PUBLISHED_STIFFNESS", "VARIANTS", "TendonLegEnv", "make_env", "make_model", "model_xml"]
 
 
 def __getattr__(name: str):
