@@ -31,7 +31,8 @@ _LAZY = {
     "TASKS": "tendon_rl.envs.tasks",
 }
 
-__all__ = ["ActionRules", "TASKS", "PUBLISHED_STIFFNESS", "VARIANTS", "TendonLegEnv", "make_env", "make_model", "model_xml"]
+__all__ = ["ActionRules", "TASKS", "PUBLISHED_STIFFNESS", "VARIANTS", "TendonLegEnv", "make_env", "make_model",
+           "model_xml"]
 
 
 def __getattr__(name: str):
