@@ -486,7 +486,7 @@ def test_every_interface_gives_the_same_numbers_from_the_same_seed_and_controls(
 def test_the_action_rules_and_the_batched_envs_public_api_refuse_bad_input_in_one_line():
     from tendon_rl.envs import ActionRules
 
-    for bad in ([[0.0, 1.0]], [[1.0, 0.0]] * 2, [[0.0, np.nan]] * 2):
+    for bad in ([[0.0, 1.0]], [[1.0, 0.0]] * 2, [[0.0, np.nan]] * 2, [0.0, 1.0, 2.0], "wide"):
         with pytest.raises(ValueError, match=r"^ctrlrange must hold a finite \[low, high\] with low <= high for "
                                              r"each of the 2 actuators \(a, b\); got"):
             ActionRules(("a", "b"), bad)

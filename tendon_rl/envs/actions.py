@@ -51,7 +51,10 @@ class ActionRules:
 
     def __post_init__(self):
         names = tuple(self.names)
-        r = np.array(self.ctrlrange, dtype=np.float64).reshape(-1, 2) if len(names) else np.zeros((0, 2))
+        try:
+            r = np.array(self.ctrlrange, dtype=np.float64).reshape(-1, 2)
+        except (TypeError, ValueError):
+            r = np.zeros((0, 2))  # refused below
         if not names or len(r) != len(names) or not (np.isfinite(r).all() and (r[:, 0] <= r[:, 1]).all()):
             raise ValueError(f"ctrlrange must hold a finite [low, high] with low <= high for each of the "
                              f"{len(names)} actuators ({', '.join(names)}); got {self.ctrlrange!r}")
