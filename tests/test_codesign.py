@@ -176,13 +176,34 @@ def test_a_search_writes_its_summary_from_its_rows_and_resumes_after_kill_9(tmp_
         codesign(config(*SEARCH, f"out={whole}"))
 
 
-def test_optuna_optimizer_gives_the_same_outputs(tmp_path):
+def _as_killed_after_generation_0(whole, out):
+    """``out``: ``whole``'s out as it was when generation 0 of 2 had been written (and the
+    search state after it), as ``kill -9`` then would leave it."""
+    (out / "generations").mkdir(parents=True)
+    (out / "codesign.json").write_bytes((whole / "codesign.json").read_bytes())
+    (out / "generations" / "gen-0000.csv").write_bytes((whole / "generations" / "gen-0000.csv").read_bytes())
+    state = json.loads((whole / "state.json").read_text())
+    assert state["generation"] == 1 and len(state["history"]) == 2  # numbers only: candidates and values
+    (out / "state.json").write_text(json.dumps({**state, "generation": 0, "history": state["history"][:1]}))
+    timing = json.loads((whole / "timing.json").read_text())
+    (out / "timing.json").write_text(json.dumps({"0": timing["0"]}))
+
+
+@pytest.mark.parametrize("sampler", ["tpe", "cmaes"])
+def test_optuna_optimizer_gives_the_same_outputs_and_resumes_to_them(tmp_path, sampler):
+    args = ["optimizer=optuna", f"sampler={sampler}", "generations=2", "popsize=2", "runs=1", "heldout_runs=2",
+            *TINY, "grid=[0]"]
     out = tmp_path / "optuna"
-    summary = codesign(config("optimizer=optuna", "sampler=tpe", "generations=2", "popsize=2", "runs=1",
-                              "heldout_runs=2", *TINY, "grid=[0]", f"out={out}"))
-    assert summary["optimizer"] == "optuna-tpe" and summary["evaluations"] == 4
+    summary = codesign(config(*args, f"out={out}"))
+    assert summary["optimizer"] == f"optuna-{sampler}" and summary["evaluations"] == 4
     df = read_results(out / "results.csv")
     assert len(df[(df.experiment == "codesign") & (df.joint == "mean")]) == 4
+    # Resumed after generation 0, a fresh study told generation 0 again goes on as the whole one did.
+    resumed = tmp_path / "resumed"
+    _as_killed_after_generation_0(out, resumed)
+    codesign(config(*args, f"out={resumed}"))
+    for name in ("state.json", "summary.json", "results.csv"):
+        assert (resumed / name).read_bytes() == (out / name).read_bytes(), name
 
 
 def test_walk_scores_the_success_rate_then_the_distance(tmp_path):

@@ -66,12 +66,12 @@ def test_an_interrupted_training_resumes_bit_for_bit(tmp_path):
     ckpt = tmp_path / "checkpoint.pt"
     with pytest.raises(KeyboardInterrupt):
         PPO(cfg, [0.0, 5000.0], [0, 1]).train(progress=False, log=stop, checkpoint=ckpt, checkpoint_every_s=0)
-    assert torch.load(ckpt, weights_only=False)["update"] == 3
+    assert torch.load(ckpt, weights_only=True)["update"] == 3
     resumed = PPO(cfg, [0.0, 5000.0], [0, 1])
     assert resumed.train(progress=False, checkpoint=ckpt) == returns
     for p, q in zip(whole.params, resumed.params):
         assert torch.equal(p, q)
-    assert torch.load(ckpt, weights_only=False)["update"] == 5
+    assert torch.load(ckpt, weights_only=True)["update"] == 5
 
 
 def test_a_damaged_or_foreign_checkpoint_is_refused(tmp_path):
@@ -79,7 +79,7 @@ def test_a_damaged_or_foreign_checkpoint_is_refused(tmp_path):
     PPO(SHORT, [0.0], [0]).train(progress=False, checkpoint=ckpt)
     # What a checkpoint names, as written before tendon_rl.identity (so they still resume):
     # the config's fields, the seeds and the stiffness of each simulation.
-    assert torch.load(ckpt, weights_only=False)["identity"] == {"config": asdict(SHORT), "seeds": [0],
+    assert torch.load(ckpt, weights_only=True)["identity"] == {"config": asdict(SHORT), "seeds": [0],
                                                                  "stiffness": [0.0]}
     with pytest.raises(CheckpointError, match=r"checkpoint of another training \(differs in: seeds\)"):
         PPO(SHORT, [0.0], [1]).train(progress=False, checkpoint=ckpt)
@@ -142,7 +142,7 @@ def test_groups_of_runs_collected_and_updated_on_threads_change_no_number_and_sh
         ckpt = tmp_path / f"from-{first}.pt"
         with pytest.raises(KeyboardInterrupt):
             PPO(cfg, ks, seeds, groups=first).train(progress=False, log=stop, checkpoint=ckpt, checkpoint_every_s=0)
-        assert torch.load(ckpt, weights_only=False)["update"] == 1
+        assert torch.load(ckpt, weights_only=True)["update"] == 1
         resumed = PPO(cfg, ks, seeds, groups=then)
         assert resumed.train(progress=False, checkpoint=ckpt) == returns
         for p, q in zip(one.run_parameters(), resumed.run_parameters()):
@@ -195,7 +195,7 @@ def test_ctrl_c_saves_a_checkpoint_after_the_update_under_way_and_the_resumed_ru
     ckpt = tmp_path / "checkpoint.pt"
     with pytest.raises(KeyboardInterrupt):
         PPO(cfg, [0.0, 5000.0], [0, 1]).train(progress=False, log=ctrl_c, checkpoint=ckpt, checkpoint_every_s=3600)
-    saved = torch.load(ckpt, weights_only=False)
+    saved = torch.load(ckpt, weights_only=True)
     assert saved["update"] == 3 and saved["seconds"] > 0
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ctrl-C is Python's again
     resumed = PPO(cfg, [0.0, 5000.0], [0, 1])

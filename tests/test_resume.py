@@ -101,7 +101,7 @@ def test_ctrl_c_stops_a_run_cleanly_and_the_same_command_resumes_it(tmp_path):
 
     assert "PPO: checkpoint saved after update" in stderr  # Ctrl-C saved the update under way
     (ckpt,) = out.rglob("checkpoint.pt")
-    before = torch.load(ckpt, weights_only=False)["seconds"]
+    before = torch.load(ckpt, weights_only=True)["seconds"]
 
     rc, stdout, stderr = finish(start("tendon_rl.train", *args, f"out={out}"))
     assert rc == 0 and "PPO: resuming" in stderr, stderr

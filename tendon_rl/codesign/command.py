@@ -1,8 +1,8 @@
 """``python -m tendon_rl.codesign``: the search, its out directory, and the command line.
 
 Writes into ``out``: ``codesign.json`` (the config it holds), after every generation
-``generations/gen-NNNN.csv`` (its evaluations) and then ``state.pkl`` (the optimiser after
-that generation), then ``rescore.csv``, ``heldout.csv``, ``results.csv`` (every evaluation, the shared
+``generations/gen-NNNN.csv`` (its evaluations) and then ``state.json`` (what the optimiser was
+asked and told up to that generation: numbers, never unpickled), then ``rescore.csv``, ``heldout.csv``, ``results.csv`` (every evaluation, the shared
 columns), ``summary.json``, ``report.md`` and the figures. Every file is written whole or
 not at all, so after Ctrl-C or ``kill -9`` the same command goes on after the last
 completed generation and gives the same ``summary.json`` as an uninterrupted search.
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import sys
 import time
 from pathlib import Path
@@ -35,7 +34,9 @@ from tendon_rl.files import write_atomic
 # functions that use them: a bad value is refused in about a second.
 MANIFEST = "codesign.json"
 GENERATIONS = "generations"
-STATE = "state.pkl"
+STATE = "state.json"
+STATE_FORMAT = "tendon_rl.codesign.state/1"
+PICKLED_STATE = "state.pkl"  # the pickled optimiser of an older tendon_rl: never loaded
 RESCORE = "rescore.csv"
 HELDOUT = "heldout.csv"
 TIMING = "timing.json"
@@ -87,14 +88,36 @@ def prepare_out(out: Path, cfg: DictConfig) -> None:
                                    "config": OmegaConf.to_container(cfg, resolve=True)})
 
 
-def _load_state(out: Path) -> dict | None:
+def _load_state(out: Path, cfg: DictConfig, m: int) -> dict:
+    """The search after its last completed generation: ``{"generation": g, "search": searcher}``,
+    the searcher a fresh one told the held generations again (:meth:`Search.replay`); a new
+    search (generation -1) if the out holds none. Nothing in the out is run: the state is JSON."""
+    from tendon_rl.codesign.search import make_search
+
+    searcher = make_search(cfg, m)
+    if (out / PICKLED_STATE).exists():
+        raise ConfigError(f"{out / PICKLED_STATE} is the pickled search state of an older tendon_rl, which is "
+                          "never loaded (unpickling could run code); delete the out to search again")
     path = out / STATE
     if not path.exists():
-        return None
+        return {"generation": -1, "search": searcher}
     try:
-        return pickle.loads(path.read_bytes())
-    except Exception as e:  # noqa: BLE001 (any unpickling failure means the same: unusable)
-        raise ConfigError(f"{path} is unreadable ({type(e).__name__}); delete the out to search again") from None
+        state = json.loads(path.read_text())
+        if not isinstance(state, dict) or state.get("format") != STATE_FORMAT:
+            raise ValueError(f"not a search state of format {STATE_FORMAT}")
+        history = state["history"]
+        if state["generation"] != len(history) - 1 or not all(
+                isinstance(h, dict) and set(h) == {"asked", "told"} for h in history):
+            raise ValueError("its generations are not whole")
+        searcher.replay(history)
+    except Exception as e:  # noqa: BLE001 (anything unreadable means the same: unusable)
+        why = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ConfigError(f"{path} is unreadable ({type(e).__name__}: {why}); delete the out to search again") from None
+    return {"generation": state["generation"], "search": searcher}
+
+
+def _state_text(generation: int, searcher) -> str:
+    return json.dumps({"format": STATE_FORMAT, "generation": generation, "history": searcher.history})
 
 
 def _gen_path(out: Path, g: int) -> Path:
@@ -131,11 +154,11 @@ def search(cfg: DictConfig, out: Path) -> list:
     from tendon_rl.codesign.evaluation import rows, score, training_seeds
     from tendon_rl.codesign.config import tendons
     from tendon_rl.codesign.report import best_trained
-    from tendon_rl.codesign.search import make_search, stiffness_of
+    from tendon_rl.codesign.search import stiffness_of
     from tendon_rl.report.schema import REQUIRED_COLUMNS, read_results
 
     m = len(tendons(cfg))
-    state = _load_state(out) or {"generation": -1, "search": make_search(cfg, m)}
+    state = _load_state(out, cfg, m)
     parts = [read_results(_gen_path(out, g)) for g in range(state["generation"] + 1)]
     timing = json.loads((out / TIMING).read_text()) if (out / TIMING).exists() else {}
     progress = Progress(cfg, state["generation"] + 1)
@@ -155,7 +178,7 @@ def search(cfg: DictConfig, out: Path) -> list:
         write_atomic(_gen_path(out, g), pd.DataFrame(table, columns=list(REQUIRED_COLUMNS)).to_csv(index=False))
         parts.append(read_results(_gen_path(out, g)))  # as a resumed search reads it: one path for both
         state = {"generation": g, "search": searcher}
-        write_atomic(out / STATE, pickle.dumps(state))
+        write_atomic(out / STATE, _state_text(g, searcher))
         timing[str(g)] = {"physics_s": scores.physics_s, "training_s": scores.training_s,
                           "runs": len(unique + grid) * cfg.runs}
         write_atomic(out / TIMING, json.dumps(timing, indent=2))

@@ -3,19 +3,28 @@
 A checkpoint names what it belongs to (config, seeds, stiffness): one of another
 training, or one that does not load, is refused with :class:`CheckpointError`, never
 half-used.
+
+Loading one never runs code: it holds only tensors, numbers, strings, lists and dicts (the
+simulations' numpy arrays as tensors), and is read with ``torch.load(weights_only=True)``,
+so a file planted in an out that would run code when unpickled is refused, not run.
 """
 
 from __future__ import annotations
 
+import re
+import warnings
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from tendon_rl import identity as identity_
 from tendon_rl.errors import ConfigError
 from tendon_rl.files import atomic_path
 
-FORMAT = "tendon_rl.ppo/1"
+# 2: numpy arrays stored as tensors, read with weights_only=True (1 held pickled numpy objects).
+FORMAT = "tendon_rl.ppo/2"
+_ARRAY = "numpy.ndarray"  # the key of a dict that stands for a numpy array: {_ARRAY: tensor}
 
 
 class CheckpointError(ConfigError):
@@ -67,6 +76,34 @@ def _optimizer(parts: list[dict]) -> dict:
     return {"state": _join([p["state"] for p in parts]), "param_groups": parts[0]["param_groups"]}
 
 
+def _tensors(value):
+    """``value`` (the simulations' and episodes' state) with each numpy array as a tensor
+    of the same dtype and bits, ``{_ARRAY: tensor}``, so that it loads with weights_only."""
+    if isinstance(value, dict):
+        return {k: _tensors(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_tensors(v) for v in value]
+    if isinstance(value, np.ndarray):
+        t = torch.from_numpy(np.array(value, order="C"))
+        if t.numpy().dtype != value.dtype:  # a dtype torch has not: never stored approximately
+            raise TypeError(f"a checkpoint cannot hold a numpy array of dtype {value.dtype}")
+        return {_ARRAY: t}
+    if value is None or type(value) in (bool, int, float, str):  # not numpy scalars (pickled as numpy objects)
+        return value
+    raise TypeError(f"a checkpoint holds tensors, numbers, strings, lists and dicts, not {type(value).__name__}")
+
+
+def _arrays(value):
+    """:func:`_tensors` undone: the numpy arrays back, bit for bit."""
+    if isinstance(value, dict):
+        if set(value) == {_ARRAY}:
+            return value[_ARRAY].numpy().copy()
+        return {k: _arrays(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_arrays(v) for v in value]
+    return value
+
+
 def state_dict(ppo, update: int, seconds: float) -> dict:
     """Everything a resumed run needs, after ``update`` updates and ``seconds`` of training."""
     learners = ppo.learners
@@ -76,7 +113,7 @@ def state_dict(ppo, update: int, seconds: float) -> dict:
             "optimizer": _optimizer([lr.optimizer.state_dict() for lr in learners]),
             "noise": _join([lr.noise.state_dict() for lr in learners]),
             "shuffle": [g.get_state() for lr in learners for g in lr.shuffle],
-            "env": ppo.env_state(), "episodes": ppo.episodes.state_dict()}
+            "env": _tensors(ppo.env_state()), "episodes": _tensors(ppo.episodes.state_dict())}
 
 
 def save(ppo, path: Path, update: int, seconds: float) -> None:
@@ -86,20 +123,36 @@ def save(ppo, path: Path, update: int, seconds: float) -> None:
 
 
 def load(ppo, path: Path) -> dict:
-    """The checkpoint at ``path``, checked to be ``ppo``'s; :class:`CheckpointError` if not."""
+    """The checkpoint at ``path``, checked to be ``ppo``'s; :class:`CheckpointError` if not.
+    Nothing in the file is run: what is not tensors, numbers, strings, lists and dicts is refused."""
     try:
-        state = torch.load(path, weights_only=False)
-        if not isinstance(state, dict) or state.get("format") != FORMAT:
-            raise ValueError("not a tendon_rl PPO checkpoint")
-    except Exception as e:  # truncated, corrupted or foreign: never half-used
-        raise CheckpointError(f"{path} is not a readable checkpoint ({type(e).__name__}: {e}); "
+        with warnings.catch_warnings():  # (a file of another pickle protocol: refused below, in one line)
+            warnings.filterwarnings("ignore", message="Detected pickle protocol")
+            state = torch.load(path, weights_only=True)
+    except Exception as e:  # truncated, corrupted, foreign or code: never half-used, never run
+        raise CheckpointError(f"{path} is not a readable checkpoint ({_why(e)}); "
                               "delete it to start this training over") from None
+    held = state.get("format") if isinstance(state, dict) else None
+    if held != FORMAT:
+        what = f"of format {held!r}, not {FORMAT!r}" if isinstance(held, str) else "not a tendon_rl PPO checkpoint"
+        raise CheckpointError(f"{path} is not a readable checkpoint ({what}); delete it to start this training over")
     held, now = state.get("identity"), identity(ppo)
     if held != now:
         changed = identity_.differences(held, now) if isinstance(held, dict) else ["format"]
         raise CheckpointError(f"{path} is the checkpoint of another training (differs in: {', '.join(changed)}); "
                               "delete it or choose another output directory")
-    return state
+    return {**state, "env": _arrays(state["env"]), "episodes": _arrays(state["episodes"])}
+
+
+def _why(e: Exception) -> str:
+    """One line of why ``torch.load`` refused a file (its own message is many, and suggests
+    loading it in the way that runs code)."""
+    text = str(e)
+    if "Weights only load failed" in text:  # an older checkpoint's numpy arrays, or a planted pickle's code
+        found = re.search(r"GLOBAL ([\w.]+)", text)
+        held = found.group(1) if found else "objects other than tensors, numbers, strings, lists and dicts"
+        return f"it holds {held}, which only a load that runs code could read; it was not run"
+    return f"{type(e).__name__}: {text.strip().splitlines()[0] if text.strip() else 'unreadable'}"
 
 
 def restore(ppo, state: dict) -> None:
@@ -116,9 +169,5 @@ def restore(ppo, state: dict) -> None:
         lr.noise.load_state_dict(noise)
     for g, st in zip([g for lr in ppo.learners for g in lr.shuffle], state["shuffle"]):
         g.set_state(st)
-    episodes = state["episodes"]
-    if not isinstance(episodes, dict):  # written before episodes knew divergence: the returns alone
-        episodes = {"returns": episodes, "running": state["running"], "in_order": [],
-                    "diverged": [[False] * len(r) for r in episodes]}
-    ppo.episodes.load_state_dict(episodes)
+    ppo.episodes.load_state_dict(state["episodes"])
     ppo.seconds_before = state.get("seconds", 0.0)
