@@ -97,6 +97,34 @@ def test_gradient_norms_are_clipped_per_run():
     torch.testing.assert_close(p.grad[1], torch.tensor([0.1, 0.0, 0.0]))  # under the limit: untouched
 
 
+def test_a_runs_gradient_is_clipped_over_all_its_parameters_together():
+    """A run's norm is over every parameter of the run (weights and biases together), and
+    clipping scales all of them by one factor: the direction is kept."""
+    w, b = torch.nn.Parameter(torch.zeros(2, 2, 2)), torch.nn.Parameter(torch.zeros(2, 2))
+    w.grad = torch.tensor([[[3.0, 0.0], [0.0, 0.0]], [[0.3, 0.0], [0.0, 0.0]]])
+    b.grad = torch.tensor([[0.0, 4.0], [0.0, 0.4]])
+    norms = per_run_clip_([w, b], 1.0)
+    torch.testing.assert_close(norms, torch.tensor([5.0, 0.5]))  # sqrt(3^2 + 4^2), sqrt(0.3^2 + 0.4^2)
+    torch.testing.assert_close(w.grad[0, 0, 0], torch.tensor(0.6), atol=1e-6, rtol=0)  # 3 / 5
+    torch.testing.assert_close(b.grad[0, 1], torch.tensor(0.8), atol=1e-6, rtol=0)  # 4 / 5
+    torch.testing.assert_close(w.grad[1, 0, 0], torch.tensor(0.3))  # run 1 under the limit: untouched
+    torch.testing.assert_close(b.grad[1, 1], torch.tensor(0.4))
+
+
+def test_an_update_steps_with_the_clipped_gradients():
+    """Adam's step of a parameter is lr * m / (sqrt(v) + eps), and |m| is at most the largest
+    gradient it averaged: with every run's gradient clipped to a norm far below eps, one
+    update (16 Adam steps) moves no parameter by more than 16 * lr * max_grad_norm / eps.
+    Unclipped, the first step alone moves each parameter by about lr."""
+    cfg = PPOConfig(total_steps=256, rollout=256, max_grad_norm=1e-9)  # one update of 4 epochs x 4 minibatches
+    ppo = PPO(cfg, [0.0, 5000.0], [0, 1])
+    before = [p.detach().clone() for p in ppo.run_parameters()]
+    ppo.train(progress=False)
+    bound = 16 * cfg.lr * cfg.max_grad_norm / cfg.adam_eps
+    moved = max(float((p - q).abs().max()) for p, q in zip(ppo.run_parameters(), before))
+    assert 0 < moved <= bound * 1.001
+
+
 def test_a_run_learns_in_a_batch_bit_for_bit_as_it_would_alone():
     """Same data, noise and shuffling, and no computation whose rounding depends on how
     many runs share the batch: parameters and returns are equal, not merely close."""

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import torch
 
@@ -146,3 +147,21 @@ def test_ctrl_c_stops_an_experiment_keeping_its_completed_batches(tmp_path):
     assert not (tmp_path / "results.csv").exists() and not list(tmp_path.rglob("*.tmp"))
     rc, stdout, _ = finish(start("tendon_rl.reproduce", *args))
     assert rc == 0 and f"({kept} of 4 batches were complete already)" in stdout
+
+
+def test_a_batch_of_other_runs_is_not_taken_as_complete_when_the_batching_changes(tmp_path):
+    """A batch is its runs: the same out asked with another runs_per_batch (not part of the
+    identity) computes the batches it lacks and keeps the one it has (runs 2-2), so each run's
+    rows are there once, never a batch of other runs taken for one."""
+    from helpers import reproduce_config
+    from tendon_rl.reproduce import reproduce
+
+    args = ["experiment=stiffness_sweep", "runs=3", "stiffness=[0]", "progress=false", *TINY_G2P, f"out={tmp_path}"]
+    reproduce(reproduce_config(*args, "runs_per_batch=2"))
+    first = pd.read_csv(tmp_path / "results.csv")
+    kept = (tmp_path / "batches" / "runs-00002-00002.csv").stat().st_mtime_ns
+    reproduce(reproduce_config(*args, "runs_per_batch=1"))
+    rows = pd.read_csv(tmp_path / "results.csv")
+    assert (tmp_path / "batches" / "runs-00002-00002.csv").stat().st_mtime_ns == kept
+    assert rows.groupby("run").size().to_dict() == first.groupby("run").size().to_dict()
+    assert len(first) % 3 == 0 and set(first.groupby("run").size()) == {len(first) // 3}
