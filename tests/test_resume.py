@@ -151,17 +151,18 @@ def test_ctrl_c_stops_an_experiment_keeping_its_completed_batches(tmp_path):
 
 def test_a_batch_of_other_runs_is_not_taken_as_complete_when_the_batching_changes(tmp_path):
     """A batch is its runs: the same out asked with another runs_per_batch (not part of the
-    identity) computes the batches it lacks and keeps the one it has (runs 2-2), so each run's
-    rows are there once, never a batch of other runs taken for one."""
+    identity: a run's numbers do not depend on its batch) computes the batches it lacks, keeps
+    the one it has (runs 2-2), and ends with the same results.csv: each run's rows once, never
+    a batch of other runs taken for one."""
     from helpers import reproduce_config
     from tendon_rl.reproduce import reproduce
 
     args = ["experiment=stiffness_sweep", "runs=3", "stiffness=[0]", "progress=false", *TINY_G2P, f"out={tmp_path}"]
     reproduce(reproduce_config(*args, "runs_per_batch=2"))
-    first = pd.read_csv(tmp_path / "results.csv")
+    first = (tmp_path / "results.csv").read_bytes()
     kept = (tmp_path / "batches" / "runs-00002-00002.csv").stat().st_mtime_ns
     reproduce(reproduce_config(*args, "runs_per_batch=1"))
-    rows = pd.read_csv(tmp_path / "results.csv")
     assert (tmp_path / "batches" / "runs-00002-00002.csv").stat().st_mtime_ns == kept
-    assert rows.groupby("run").size().to_dict() == first.groupby("run").size().to_dict()
-    assert len(first) % 3 == 0 and set(first.groupby("run").size()) == {len(first) // 3}
+    rows = pd.read_csv(tmp_path / "results.csv")
+    assert rows.groupby("run").size().nunique() == 1 and sorted(rows.run.unique()) == [0, 1, 2]
+    assert (tmp_path / "results.csv").read_bytes() == first
