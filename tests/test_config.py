@@ -126,8 +126,9 @@ def test_the_command_line_takes_the_old_walk_search_name():
 
 def test_a_ppo_run_computed_before_its_numbers_changed_is_not_taken_for_the_run():
     """PPO's value-clip fix (numerics 2) changed what the same config computes: its runs carry
-    the version in their identity, so a run directory from before gets a different id; an
-    algorithm at version 1 (g2p) keeps the identity it always had, with no such field."""
+    the version in their identity, so a run directory from before gets a different id; so do
+    G2P's (numerics 2: every sum in a fixed order); an algorithm at version 1 (sac) keeps the
+    identity it always had, with no such field."""
     from tendon_rl import identity as identity_
     from tendon_rl.train import NOT_IDENTITY, identity, run_id
 
@@ -137,5 +138,7 @@ def test_a_ppo_run_computed_before_its_numbers_changed_is_not_taken_for_the_run(
     del before["numerics"]
     assert run_id(ppo).split("-")[-1] != identity_.digest(before)[:10]
     g2p = config("algo=g2p", "stiffness=5000")
-    assert "numerics" not in identity(g2p)
-    assert identity(g2p) == identity_.of(g2p, NOT_IDENTITY, algo_name="g2p", task="air", stiffness=5000.0)
+    assert identity(g2p)["numerics"] == 2
+    sac = config("algo=sac", "stiffness=5000")
+    assert "numerics" not in identity(sac)
+    assert identity(sac) == identity_.of(sac, NOT_IDENTITY, algo_name="sac", task="locomotion", stiffness=5000.0)
