@@ -24,7 +24,9 @@ from tendon_rl.experiments.configs import AdaptationG2PConfig
 from tendon_rl.reproduce import resolve
 
 K = 5000.0
-TRAIN = G2PConfig(babbling_samples=3200, babbling_discard=200, epochs=8)
+# The published 20 epochs: after 8 the map beat the best constant on held-out babbling by
+# 2-22 % across seeds 3-5 (too near the bound to test); after 20 by 18-31 %.
+TRAIN = G2PConfig(babbling_samples=3200, babbling_discard=200, epochs=20)
 SMALL = AdaptationG2PConfig(babbling_samples=1200, babbling_discard=200, epochs=2, refine_epochs=1,
                             attempt_samples=200, adaptation_refinements=1)
 
@@ -56,7 +58,7 @@ def test_a_trained_map_beats_an_untrained_one_and_a_constant_on_held_out_babblin
     untrained = _mse(G2P(TRAIN, [3], progress=False), kin, act)
     mse = _mse(trained, kin, act)
     # Activations are not fully determined by kinematics (co-contraction), so the margin is modest.
-    assert mse < 0.95 * constant and mse < 0.6 * untrained, (mse, constant, untrained)
+    assert mse < 0.9 * constant and mse < 0.6 * untrained, (mse, constant, untrained)
 
 
 def test_every_input_of_the_map_matters(trained, held_out):
