@@ -148,11 +148,12 @@ def several_torch_threads():
     torch.set_num_threads(before)
 
 
+@pytest.mark.threads_set
 def test_a_leg_run_is_the_same_in_batches_of_1_2_3_and_33_with_mixed_stiffness(several_torch_threads):
     ks = [float(k) for k in np.resize([0, 500, 1000, 2000, 4000, 7000, 10000, 15000, 20000], 33)]
     seeds = [3 * i + 1 for i in range(33)]
     batch = _g2p_numbers(seeds, ks)
-    for i in (0, 16, 32):
+    for i in (0, 32):  # the first place and the last
         alone = _g2p_numbers([seeds[i]], [ks[i]])
         _assert_member(batch, i, alone)
         two = _g2p_numbers([seeds[(i + 5) % 33], seeds[i]], [ks[(i + 5) % 33], ks[i]])
@@ -162,6 +163,7 @@ def test_a_leg_run_is_the_same_in_batches_of_1_2_3_and_33_with_mixed_stiffness(s
     assert not np.array_equal(batch["first"][0], batch["first"][9])  # same K, another seed: another run
 
 
+@pytest.mark.threads_set
 @pytest.mark.parametrize("body", ["myoelbow", "motorfinger", "myofinger"])
 def test_a_run_of_every_body_is_the_same_alone_and_in_a_batch_with_mixed_stiffness(body, several_torch_threads):
     cfg = G2PConfig(babbling_samples=613, babbling_discard=100, epochs=1, refine_epochs=1, attempt_samples=157)

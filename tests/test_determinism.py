@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pandas as pd
+import pytest
 from helpers import config
 from helpers import reproduce_config as composed
 
@@ -28,6 +29,7 @@ def _command(module, args, threads):
     assert p.returncode == 0, p.stderr[-2000:]
 
 
+@pytest.mark.threads_set
 def test_train_repeats_run_i_of_an_experiment_on_any_thread_count(tmp_path):
     """The README's promise, through the command line: run i at K = 7000 of
     ``reproduce experiment=stiffness_sweep runs=3 "stiffness=[0,7000]"`` (one batch of six,
