@@ -68,8 +68,7 @@ STIFFNESS = Rule(lambda k: _stiffness_error(k) is None, TENDON_STIFFNESS, "[1,2]
 
 def body_tendons(c) -> tuple[str, ...]:
     """The tendons of a body config, in order (each carries a spring): the leg's T0, T1, T2."""
-    b = body_of(c)
-    return bodies.LEG.tendons if b.is_leg else bodies.parts(b, bodies.loaded(b)).tendons
+    return body_of(c).parts().tendons
 
 @dataclass
 class ModelConfig:
@@ -108,7 +107,8 @@ class BodyConfig:
     """The body (``body=NAME`` picks one): the paper's leg, myo-sim's elbow or fingers, or
     ``body=mjcf body.path=FILE``. Its parts, if not named, are found from the model."""
 
-    name: str = option(bodies.DEFAULT, "the body", rule=one_of(*bodies.BODIES))
+    name: str = option(bodies.DEFAULT, "the body (another package's: its tendon_rl.bodies entry point)",
+                       rule=one_of(*bodies.names()))
     path: str | None = option(None, "body=mjcf: the MJCF file of a model with tendons and actuators")
     joints: Any = option(None, "the joints tracked, by name; null: every hinge and slide joint")
     tendons: Any = option(None, "the tendons carrying the springs, by name (one per actuator); null: those "
@@ -125,16 +125,14 @@ def body_of(c):
     def plain(v):
         return OmegaConf.to_container(v) if isinstance(v, (ListConfig, DictConfig)) else v
     return bodies.get({k: plain(c[k] if isinstance(c, DictConfig) else getattr(c, k))
-                       for k in ("name", "path", "joints", "tendons", "actuators", "reach")})
+                       for k in ("name", *bodies.FIELDS)})
 
 
 def _body(c) -> None:
     """The body's own checks, its model's parts included (a missing part: one line); raised
     here, as the messages name their field (body.path, body=NAME) themselves."""
     try:
-        b = body_of(c)
-        if not b.is_leg:
-            bodies.parts(b, bodies.loaded(b))
+        body_of(c).parts()
     except ValueError as e:
         raise ConfigError(str(e)) from None
 
@@ -185,5 +183,5 @@ def validate(cfg: DictConfig) -> None:
 
 
 ConfigStore.instance().store(name="train_schema", node=TrainConfig)
-for _name in bodies.BODIES:
+for _name in bodies.names():
     ConfigStore.instance().store(group="body", name=_name, node=BodyConfig(name=_name))

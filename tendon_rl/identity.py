@@ -115,7 +115,7 @@ def _recorded_names(data):
 
 # Bodies whose runs give other numbers than when they were first recorded, by version, so
 # that a run (or out) computed before is run again rather than found complete. 2:
-# motorfinger's targets span what it reaches (envs.bodies.REACH), not its joints' ranges.
+# motorfinger's targets span what it reaches (envs.mjcf_body.REACH), not its joints' ranges.
 BODY_NUMERICS = {"motorfinger": 2}
 
 

@@ -34,7 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, renamed_overrides, resolver_text
 from tendon_rl.config import body_of
-from tendon_rl.envs.bodies import BODIES
+from tendon_rl.envs import bodies
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
 from tendon_rl.experiments.configs import ExperimentConfig
@@ -55,14 +55,14 @@ def resolve(cfg: DictConfig) -> DictConfig:
         raise ConfigError(f"experiment must be one of {', '.join(EXPERIMENTS)}; got {cfg.experiment!r}")
     check(cfg, EXPERIMENTS[cfg.experiment].config)
     body = body_of(cfg.body)
-    if not body.is_leg and cfg.experiment not in BODY_EXPERIMENTS:
+    if not body.published and cfg.experiment not in BODY_EXPERIMENTS:
         raise ConfigError(f"experiment={cfg.experiment} is the leg's; body={body.name} runs experiment="
                           f"{', '.join(BODY_EXPERIMENTS)}")
     return cfg
 
 
-# The experiments a body other than the leg runs (the others: its walk and gantry variants, or
-# the adaptation protocol, are the leg's).
+# The experiments any body runs (the others: the walk and gantry variants, or the adaptation
+# protocol, are the paper's body's: Body.published).
 BODY_EXPERIMENTS = ("stiffness_sweep",)
 
 
@@ -198,7 +198,7 @@ def main() -> None:
     sys.argv[1:] = renamed_overrides(sys.argv[1:])
     with one_line_errors("tendon_rl.reproduce", "nothing was run", "."):
         check_choices(sys.argv[1:], "experiment", list(EXPERIMENTS))
-        check_choices(sys.argv[1:], "body", BODIES)
+        check_choices(sys.argv[1:], "body", bodies.names())
     _main()
 
 

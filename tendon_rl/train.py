@@ -22,11 +22,8 @@ from tendon_rl import algos, config
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, remove_if_empty, renamed_overrides, resolver_text
 from tendon_rl.config import NOT_IDENTITY, TrainConfig, stiffness_text, stiffness_value
-from tendon_rl.envs.bodies import BODIES
+from tendon_rl.envs import bodies
 from tendon_rl.envs.tasks import TASKS
-
-# What runs on the leg's walk and gantry variants (G2P's walk search, the locomotion task) only.
-LEG_ONLY = ("walk", "locomotion")
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import describe
 from tendon_rl.files import write_atomic
@@ -93,8 +90,10 @@ def validate(cfg: DictConfig) -> None:
     task = algo.task if cfg.task is None else cfg.task
     algo.check_task(task)
     body = config.body_of(cfg.body)
-    if not body.is_leg and task in LEG_ONLY:
-        others = [t for t in (algo.tasks or TASKS) if t not in LEG_ONLY]
+    # The model variant each task runs on (G2P's air, no env task: in the air).
+    variant = {t: TASKS[t].variant if t in TASKS else "air" for t in (task, *(algo.tasks or TASKS))}
+    if variant[task] not in body.variants:
+        others = [t for t in (algo.tasks or TASKS) if variant[t] in body.variants]
         raise ConfigError(f"task={task} is the leg's; body={body.name} runs "
                           + (f"task={', '.join(others[:-1])}{' or ' if len(others) > 1 else ''}{others[-1]}" if others
                              else f"no task of algo={algo.name}"))
@@ -203,7 +202,7 @@ def main() -> None:
     sys.argv[1:] = renamed_overrides(sys.argv[1:], "algo.")
     with one_line_errors("tendon_rl.train", "nothing was run", "."):
         check_choices(sys.argv[1:], "algo", algos.names())
-        check_choices(sys.argv[1:], "body", BODIES)
+        check_choices(sys.argv[1:], "body", bodies.names())
     _main()
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from tendon_rl import targets
 from tendon_rl.algos.babbling import babbling_signal
-from tendon_rl.envs import bodies, make_model
+from tendon_rl.envs import bodies, make_model, mjcf_body
 from tendon_rl.envs import tasks as T
 
 MYO = Path(str(importlib.resources.files("myo_sim"))) / "models" / "legacy"
@@ -75,7 +75,7 @@ def _spring_law(model, raw, k_by_tendon, poly=(0.0, 0.0), tension_only=False, se
         if tension_only:
             x = np.maximum(x, 0.0)
         f = -np.where(sprung, k_by_tendon * x + poly[0] * x**2 + poly[1] * x**3, 0.0)
-        np.testing.assert_allclose(data.qfrc_spring, bodies.tendon_jacobian(model, data).T @ f,
+        np.testing.assert_allclose(data.qfrc_spring, mjcf_body.tendon_jacobian(model, data).T @ f,
                                    rtol=1e-9, atol=1e-12)
 
 
@@ -127,7 +127,7 @@ def test_motorfinger_targets_span_what_it_reaches_babbling_at_500_n_per_m_and_ot
 
     # Babble as the published protocol does (seed 0's stream, each control held for the 5
     # physics steps of a 0.01 s control step), stepping MuJoCo here, at the reference K.
-    model = make_model(body="motorfinger", stiffness=bodies.REACH_STIFFNESS)
+    model = make_model(body="motorfinger", stiffness=mjcf_body.REACH_STIFFNESS)
     layout, data = T.Layout.of(model, "motorfinger"), mujoco.MjData(model)
     controls = babbling_signal(seeding.generators([0], 1, seeding.BABBLING)[0], 18000, 0.01, layout.ctrlrange)
     q = np.zeros((len(controls), 4))
@@ -138,7 +138,7 @@ def test_motorfinger_targets_span_what_it_reaches_babbling_at_500_n_per_m_and_ot
     reached = np.percentile(q[200:], [1, 99], axis=0).T  # the 2 s G2P discards left out
     assert ((layout.joint_range[:, 0] - 1e-3 <= reached[:, 0]) & (reached[:, 1] <= layout.joint_range[:, 1] + 1e-3)).all()
     np.testing.assert_allclose(layout.target_range, reached, rtol=0, atol=0.005 + 1e-9)
-    assert layout.target_range.tolist() == [list(bodies.REACH["motorfinger"][j]) for j in layout.joints]
+    assert layout.target_range.tolist() == [list(mjcf_body.REACH["motorfinger"][j]) for j in layout.joints]
     # pip and dip hardly leave rest: 80 % of their ranges (0.84 rad) is out of reach there
     assert (reached[2:, 1] < 0.05).all() and (np.ptp(layout.joint_range[2:], axis=1) > 1.0).all()
     # both tasks follow it, in the env as in G2P: sinusoids within it, postures drawn from it
@@ -272,3 +272,35 @@ def test_body_reach_sets_the_range_an_mjcf_bodys_targets_span_and_is_refused_in_
             validate(config("algo=g2p", "body=mjcf", f"body.path={path}", override))
     with pytest.raises(ConfigError, match="^body.reach is for the other bodies; the leg's targets are the published"):
         validate(config("algo=g2p", "body.reach={hip:[0,1]}"))
+
+
+def test_every_body_is_a_body_and_the_leg_s_rules_are_its_own():
+    """Each body implements the protocol; the core asks it, never its name (the grep of the
+    house check: no ``is_leg`` and no comparison with a body's name outside the body modules)."""
+    import re
+    import subprocess
+
+    from helpers import ROOT
+
+    for name in bodies.names():
+        body = bodies.get(name if name != "mjcf" else {"name": "mjcf", "path": str(ROOT / "tests" / "data" / "two_tendons.xml")})
+        assert isinstance(body, bodies.Body) and body.name == name
+        assert bodies.get(body) is body
+        assert "air" in body.variants and body.parts().actuators
+    leg = bodies.get("leg")
+    assert leg.variants == ("air", "walk", "gantry") and not leg.scales_controls and leg.published
+    assert bodies.frame_skip("leg", 0.01) == 1 and bodies.frame_skip("myoelbow", 0.002) == 5
+    np.testing.assert_array_equal(leg.cyclical_target(3000, 0.01, None), targets.cyclical(3000))
+    grep = subprocess.run(["grep", "-rnE", r'is_leg|(name|body) *[!=]= *"(leg|myoelbow|motorfinger|myofinger|mjcf)"',
+                           "tendon_rl", "--include=*.py"], capture_output=True, text=True, cwd=ROOT).stdout
+    outside = [line for line in grep.splitlines()
+               if not re.match(r"^tendon_rl/([^:]*/)?(leg[^/:]*|bodies)(/[^:]*)?\.py:", line)]
+    assert outside == []
+
+
+def test_an_unknown_body_or_a_factory_returning_no_body_is_refused_in_one_line(monkeypatch):
+    with pytest.raises(ValueError, match="^body must be one of leg, myoelbow, motorfinger, myofinger, mjcf"):
+        bodies.get("nobody")
+    monkeypatch.setitem(bodies._BUILT_IN, "broken", "builtins:dict")
+    with pytest.raises(TypeError, match="^body=broken: its factory returned"):
+        bodies.get("broken")

@@ -39,7 +39,7 @@ from torchrl.envs import StepCounter, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 import tendon_rl  # noqa: F401  (registers the gymnasium ids)
-from tendon_rl.envs import bodies, domain, make_env
+from tendon_rl.envs import domain, make_env, mjcf_body
 from tendon_rl.envs import tasks as T
 
 pytest.importorskip("stable_baselines3", reason="stable-baselines3 is the 'bench' extra")
@@ -57,7 +57,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # gymnasium's ad
 @pytest.mark.parametrize("body", [b for b in BODIES if b != "leg"])
 def test_the_spec_is_the_bodys_file(body):
     """The actuators' names, order and ranges above are myo-sim's files', read with MuJoCo alone."""
-    m = mujoco.MjModel.from_xml_path(str(bodies.myo_sim_path(body)))
+    m = mujoco.MjModel.from_xml_path(str(mjcf_body.myo_sim_path(body)))
     names, (lo, hi), muscles = ACTUATORS[body]
     assert tuple(m.actuator(i).name for i in range(m.nu)) == names
     np.testing.assert_array_equal(m.actuator_ctrlrange, np.tile([lo, hi], (m.nu, 1)))

@@ -98,7 +98,7 @@ class BabblingCollector:
         self.dt = env.control_dt
         # Chunks that divide the session, so each session is exactly `samples` long.
         self.chunk = max(d for d in range(1, min(CHUNK, samples) + 1) if samples % d == 0)
-        ranges = None if env.layout.is_leg else env.layout.ctrlrange
+        ranges = env.layout.ctrlrange if env.layout.body.scales_controls else None
         self.policy = babbling_policy(self.runs, horizon=samples, seed=list(seeds), p_jump=p_jump, ranges=ranges)
         self.collector = Collector(TransformedEnv(env, StepCounter()), self.policy,
                                    frames_per_batch=self.runs * self.chunk,

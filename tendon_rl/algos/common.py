@@ -120,10 +120,8 @@ def single_threaded() -> Iterator[None]:
 
 
 def body_options(cfg: DictConfig) -> dict:
-    """The ``body`` keyword of a run's env and model: none for the leg, so that its runs
-    build exactly what they did before bodies; ``{"body": Body}`` for another."""
-    body = body_of(cfg.body)
-    return {} if body.is_leg else {"body": body}
+    """The ``body`` keyword of a run's env and model: ``{"body": Body}``."""
+    return {"body": body_of(cfg.body)}
 
 
 def tracking_evaluation(env, policy, record: Path | None = None, name: str = "tendon_rl") -> dict:

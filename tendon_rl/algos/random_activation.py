@@ -35,7 +35,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         StepCounter())
     layout = env.base_env.layout
     policy = babbling_policy(n, horizon=task.time_limit, seed=cfg.seed, p_jump=cfg.algo.p_jump,
-                             ranges=None if layout.is_leg else layout.ctrlrange)
+                             ranges=layout.ctrlrange if layout.body.scales_controls else None)
     # The largest chunk that divides the run, so the collector gathers exactly n * steps.
     chunk = max(d for d in range(1, min(cfg.algo.chunk, steps) + 1) if steps % d == 0)
     collector = Collector(env, policy, frames_per_batch=n * chunk, total_frames=n * steps,

@@ -48,7 +48,7 @@ def observation_keys(env) -> list[str]:
     """The observation entries the policy sees on ``env`` (see :data:`CHASSIS_KEYS`)."""
     present = set(env.observation_spec.keys())
     keys = CHASSIS_KEYS if "chassis_pos" in present else AIR_KEYS
-    if not env.layout.is_leg:  # another body's tracking tasks: the policy sees its target too
+    if env.layout.body.policy_sees_target:
         keys += ("target",)
     return [k for k in keys if k in present]
 

@@ -293,10 +293,10 @@ def _main(cfg: DictConfig) -> None:
 
 
 def main() -> None:
-    from tendon_rl.envs.bodies import BODIES
+    from tendon_rl.envs import bodies
 
     with one_line_errors("tendon_rl.codesign", "nothing was run", "."):
-        check_choices(sys.argv[1:], "body", BODIES)
+        check_choices(sys.argv[1:], "body", bodies.names())
     _main()
 
 

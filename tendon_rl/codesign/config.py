@@ -53,7 +53,7 @@ def _grid_rule(c) -> str | None:
 
 
 def _walk_rule(c) -> str | None:
-    if c.objective == "walk" and not body_of(c.body).is_leg:
+    if c.objective == "walk" and "walk" not in body_of(c.body).variants:
         return f"objective=walk is the leg's (its walk variant); body={body_of(c.body).name} has p2p, cyclical"
     return None
 

@@ -92,10 +92,9 @@ class TendonLegEnv(EnvBase):
         # makes tendon lengths and velocities current after a step costs nothing.
         self.sim = mjbatch.Batch(self.model, n, nthread=nthread, persistent=True)
         # K of the parallel springs (the leg's muscles' own paths, with series tendons,
-        # have none): a view for the leg's first three, else written through _set_k.
+        # have none): a view where they are the model's first tendons, else written through _set_k.
         self._tendon_stiffness = self.sim.expand("tendon_stiffness")
-        self._stiffness = (self._tendon_stiffness[:, :len(TENDONS)] if self.layout.is_leg
-                           else np.zeros((n, len(self.layout.tendons))))
+        self._stiffness = self._tendon_stiffness[:, self.layout.tendon_index]
         self._set_k(k)
         # The actuators an action drives (None: all of the model's, in order).
         acts = self.layout.actuators
@@ -115,7 +114,7 @@ class TendonLegEnv(EnvBase):
 
     def _set_k(self, k: np.ndarray) -> None:
         self._stiffness[:] = k
-        if not self.layout.is_leg:
+        if not isinstance(self.layout.tendon_index, slice):
             self._tendon_stiffness[:, self.layout.tendons] = k
 
     @property

@@ -1,67 +1,43 @@
-"""The bodies tendon_rl learns to control: the paper's leg, myo-sim's elbow and fingers, any MJCF.
+"""The bodies tendon_rl learns to control, and what a body is: the :class:`Body` protocol.
 
-A :class:`Body` says where its model comes from (the leg is built by
-:mod:`tendon_rl.envs.model`; the others are MJCF files, myo-sim's read from the installed
-package, never copied) and which of its parts matter: the joints a task tracks, the
-actuators an action drives and the tendon each of them pulls, which carries the parallel
-elastic element. Parts not named are found from the model (:func:`parts`), and a model
-that lacks one is refused in one line ("no tendon drives joint X").
+A body brings its model (with the springs applied), the parts that matter (the joints a
+task tracks, the actuators an action drives and the tendon each pulls, which carries
+the parallel elastic element), its control ranges, what its tracking targets span, its
+control period, and the version of its numbers. The simulation core, the tasks and the
+algorithms ask it and test no body's name.
 
-This module only names and checks; building a model (and its springs) is
-:func:`tendon_rl.envs.model.make_model`'s.
+Bodies are found by name (``body=NAME``): tendon_rl's own (the paper's leg,
+:class:`tendon_rl.envs.leg.Leg`; myo-sim's elbow and fingers and any MJCF file,
+:class:`tendon_rl.envs.mjcf_body.MjcfBody`) and those another package names in the
+``tendon_rl.bodies`` entry-point group. Each name leads to a factory, given as
+``"module:function"`` and imported only when that body is asked for: it takes the body
+config's fields (``path``, ``joints``, ``tendons``, ``actuators``, ``reach``; None where
+not given) and returns the :class:`Body`, or raises :class:`ValueError` in one line.
 """
 
 from __future__ import annotations
 
-import functools
-import importlib.resources
+import importlib
+from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
+from importlib.metadata import entry_points
+from typing import Protocol, runtime_checkable
 
 import mujoco
 import numpy as np
 
-BODIES = ("leg", "myoelbow", "motorfinger", "myofinger", "mjcf")
 DEFAULT = "leg"
-# Control period of every body, s: the paper's 100 Hz. The leg's physics steps at it; a
-# body whose model steps faster (myo-sim's: 0.002 s) holds each action for several physics
-# steps (frame skip 5 there).
+ENTRY_POINTS = "tendon_rl.bodies"  # the entry-point group of other packages' bodies: name = "module:factory"
+# The body config's fields a factory takes, besides the name.
+FIELDS = ("path", "joints", "tendons", "actuators", "reach")
+# Control period of every body but the leg, s: the paper's 100 Hz. A body whose model
+# steps faster (myo-sim's: 0.002 s) holds each action for several physics steps.
 CONTROL_DT = 0.01
 
-# myo-sim's models, inside its installed package.
-_MYO_SIM = {"myoelbow": "legacy/elbow/myoelbow_1dof6muscles.xml",
-            "motorfinger": "legacy/finger/motorfinger_v0.xml",
-            "myofinger": "legacy/finger/myofinger_v0.xml"}
-
-# The joint ranges a body's tracking targets span where they are not its joints' ranges:
-# what the body reaches. motorfinger's 5-20 N motors pull ~2.5 cm moment arms against the
-# parallel springs, so at K = REACH_STIFFNESS its babbling (the published protocol, seed 0)
-# keeps IFpip and IFdip within 0.03 rad of rest, and IFadb, IFmcp within a third of their
-# ranges: these are the 1st-99th percentiles of its babbled postures, rounded to 0.01 rad
-# (tests/test_bodies.py measures them again). A sinusoid over 80 % of the joints' own
-# ranges would ask pip and dip for 0.84 rad they cannot reach at that K.
-REACH_STIFFNESS = 500.0  # N/m
-REACH = {"motorfinger": {"IFadb": (-0.14, 0.24), "IFmcp": (0.06, 0.62), "IFpip": (0.0, 0.01),
-                         "IFdip": (0.0, 0.03)}}
-
-
-@dataclass(frozen=True)
-class Body:
-    """A body: its name, its MJCF file (None: the leg) and the parts named in config
-    (None: found from the model)."""
-
-    name: str = DEFAULT
-    path: str | None = None
-    joints: tuple[str, ...] | None = None
-    tendons: tuple[str, ...] | None = None
-    actuators: tuple[str, ...] | None = None
-    # The range each named joint's targets span, where it is not REACH's or the joint's own:
-    # ((joint, low, high), ...), in rad or m.
-    reach: tuple[tuple[str, float, float], ...] | None = None
-
-    @property
-    def is_leg(self) -> bool:
-        return self.name == "leg"
+# tendon_rl's own bodies, as another package's would be named (imported on first use).
+_BUILT_IN = {"leg": "tendon_rl.envs.leg:make", "myoelbow": "tendon_rl.envs.mjcf_body:myoelbow",
+             "motorfinger": "tendon_rl.envs.mjcf_body:motorfinger", "myofinger": "tendon_rl.envs.mjcf_body:myofinger",
+             "mjcf": "tendon_rl.envs.mjcf_body:mjcf"}
 
 
 @dataclass(frozen=True)
@@ -74,21 +50,85 @@ class Parts:
     tendons: tuple[str, ...]
 
 
-# The paper's leg (built by tendon_rl.envs.model): muscle Ti pulls tendon Ti.
-LEG = Parts(("hip", "knee"), ("T0", "T1", "T2"), ("T0", "T1", "T2"))
+@runtime_checkable
+class Body(Protocol):
+    """What a body brings. Implementations are frozen (hashable, picklable) values: a run's
+    env, model cache and copies hold the body itself.
+
+    ``numerics`` is the version of its numbers: raised when a fix changes what the same
+    config computes on it, so that a run recorded before is run again, not found complete
+    (1: as first recorded; in a run's identity from 2, :mod:`tendon_rl.identity`).
+    ``variants``: the model variants it has (``air``, and the leg's ``walk`` and ``gantry``):
+    a task runs on the bodies that have its variant. ``scales_controls``: whether its
+    controls are scaled from each actuator's control range to [0, 1] and back where an
+    algorithm works in [0, 1] (G2P's map, babbling and random activations draw within the
+    ranges), and logged apart from the activations; False: the controls are muscle
+    activations in [0, 1], used and recorded as they are. ``policy_sees_target``: whether a
+    policy's observation (SAC's) holds the tracking target (the leg's, as first recorded,
+    does not). ``published``: whether it is the paper's body, on which the published protocols
+    other than the stiffness sweep (adaptation, locomotion, elasticity) are defined. ``camera``: the camera a
+    rendering uses (a name, or -1: MuJoCo's free camera).
+    """
+
+    name: str
+    numerics: int
+    variants: tuple[str, ...]
+    scales_controls: bool
+    policy_sees_target: bool
+    published: bool
+    camera: str | int
+
+    def model(self, variant: str = "air", stiffness=0.0, **options) -> mujoco.MjModel:
+        """Its MuJoCo model of ``variant``, with the parallel springs of ``stiffness`` (one
+        K for every actuated tendon, or one each) and the model options of
+        :func:`make_model` applied."""
+        ...
+
+    def xml(self, variant: str = "air", stiffness=0.0, **options) -> str | None:
+        """The MJCF text :meth:`model` compiles, where there is one (dm_control's Physics is
+        built from it); None: the model is built otherwise (from a spec) and used as it is."""
+        ...
+
+    def parts(self, model: mujoco.MjModel | None = None) -> Parts:
+        """Its tracked joints, actuators and their tendons in ``model`` (one of its own;
+        None: its model as its file has it), checked: a missing part is one line."""
+        ...
+
+    def target_range(self, joints: tuple[str, ...], joint_range: np.ndarray) -> np.ndarray:
+        """The range ``[n, 2]`` each of ``joints`` (its tracked ones) spans in its tracking
+        targets, given the joints' own ranges ``[n, 2]``."""
+        ...
+
+    def cyclical_target(self, samples: int, dt: float, target_range: np.ndarray) -> np.ndarray:
+        """Its cyclical target ``[samples, n]``, sampled every ``dt`` s, within ``target_range``."""
+        ...
+
+    def control_dt(self, timestep: float) -> float:
+        """Its control period, s, on physics of ``timestep`` s (a multiple of it)."""
+        ...
+
+    def chassis(self, model: mujoco.MjModel) -> np.ndarray:
+        """qpos (= qvel) indices of what carries it (the leg's rootx, rootz), possibly none."""
+        ...
+
+    def series(self, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+        """qpos indices of its series tendons' stretches (sliders) and their stiffness, N/m
+        (possibly none)."""
+        ...
 
 
-def myo_sim_path(name: str) -> Path:
-    """The installed myo-sim file of body ``name``."""
-    try:
-        root = importlib.resources.files("myo_sim")
-    except ModuleNotFoundError:
-        raise ValueError(f"body={name} needs the myo-sim package (pip install myo-sim==0.2.3)") from None
-    return Path(str(root / "models" / _MYO_SIM[name]))
+def check_names(value, field: str) -> tuple[str, ...] | None:
+    """``body.<field>`` (joints, tendons, actuators) as a body holds it: None or names."""
+    if value is None:
+        return None
+    if isinstance(value, str) or not all(isinstance(v, str) for v in value) or not len(value):
+        raise ValueError(f"body.{field} must be null (found from the model) or a non-empty list of names; "
+                         f"got {value!r}")
+    return tuple(value)
 
 
-def _reach(value) -> tuple[tuple[str, float, float], ...] | None:
-    """``body.reach``, a mapping joint -> [low, high], as a Body holds it (checked)."""
+def check_reach(value) -> tuple[tuple[str, float, float], ...] | None:
+    """``body.reach``, a mapping joint -> [low, high], as a body holds it: ((joint, low, high), ...)."""
     if value is None:
         return None
     rule = "body.reach must be null or a mapping of joint names to [low, high] with low < high"
@@ -101,205 +141,62 @@ def _reach(value) -> tuple[tuple[str, float, float], ...] | None:
     return tuple(items)
 
 
-def _names(value, field: str) -> tuple[str, ...] | None:
-    if value is None:
-        return None
-    if isinstance(value, str) or not all(isinstance(v, str) for v in value) or not len(value):
-        raise ValueError(f"body.{field} must be null (found from the model) or a non-empty list of names; "
-                         f"got {value!r}")
-    return tuple(value)
+def names() -> tuple[str, ...]:
+    """Every body ``body=NAME`` may name: tendon_rl's own, then other packages' (sorted)."""
+    return (*_BUILT_IN, *sorted(_plugins().keys() - _BUILT_IN.keys()))
+
+
+def _plugins() -> dict[str, str]:
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINTS)}
+
+
+def _factory(name: str):
+    where = _BUILT_IN.get(name) or _plugins().get(name)
+    if where is None:
+        raise ValueError(f"body must be one of {', '.join(names())}; got {name!r}")
+    module, _, attr = where.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 def get(body=DEFAULT) -> Body:
-    """The :class:`Body` that ``body`` names: a name of :data:`BODIES`, a Body, or a mapping
-    (``body=`` of a config: name, path, joints, tendons, actuators)."""
+    """The :class:`Body` that ``body`` names: a name of :func:`names`, a Body, or a mapping
+    (``body=`` of a config: name and the factory's fields, :data:`FIELDS`)."""
     if isinstance(body, Body):
         return body
     if isinstance(body, str):
         body = {"name": body}
-    try:
-        fields = {k: body[k] for k in ("name", "path", "joints", "tendons", "actuators", "reach") if k in body}
-    except TypeError:
-        raise ValueError(f"body must be one of {', '.join(BODIES)} (or a body config); got {body!r}") from None
-    name = fields.get("name", DEFAULT)
-    if name not in BODIES:
-        raise ValueError(f"body must be one of {', '.join(BODIES)}; got {name!r}")
-    path = fields.get("path")
-    if name == "mjcf":
-        if not path:
-            raise ValueError("body=mjcf needs body.path=FILE (an MJCF model with tendons and actuators)")
-        if not Path(path).is_file():
-            raise ValueError(f"body.path must be an MJCF file; {path!r} does not exist")
-        path = str(Path(path).resolve())
-    elif path:
-        raise ValueError(f"body.path is for body=mjcf; body={name} is {'built in' if name == 'leg' else 'myo-sim`s'}")
-    elif name in _MYO_SIM:
-        path = str(myo_sim_path(name))
-    named = {f: _names(fields.get(f), f) for f in ("joints", "tendons", "actuators")}
-    if name == "leg" and any(v is not None for v in named.values()):
-        raise ValueError("body.joints, body.tendons and body.actuators are for the MJCF bodies; the leg's are "
-                         "hip, knee and T0, T1, T2")
-    reach = _reach(fields.get("reach"))
-    if name == "leg" and reach is not None:
-        raise ValueError("body.reach is for the other bodies; the leg's targets are the published ones")
-    return Body(name, path, **named, reach=reach)
-
-
-def target_range(body, joints, joint_range) -> np.ndarray:
-    """The range ``[n, 2]`` each of ``joints`` spans in the tracking targets of ``body``: its
-    ``body.reach`` where given, else its :data:`REACH` where it has one, else the joint's
-    range (``joint_range``, ``[n, 2]``)."""
-    b = get(body)
-    reach = REACH.get(b.name, {}) if b.reach is None else {j: (lo, hi) for j, lo, hi in b.reach}
-    return np.array([reach.get(j, r) for j, r in zip(joints, np.asarray(joint_range, dtype=np.float64))],
-                    dtype=np.float64).reshape(-1, 2)
+    if not isinstance(body, Mapping) and not hasattr(body, "keys"):
+        raise ValueError(f"body must be one of {', '.join(names())} (or a body config); got {body!r}")
+    name = body.get("name", DEFAULT)
+    if not isinstance(name, str):
+        raise ValueError(f"body must be one of {', '.join(names())}; got {name!r}")
+    made = _factory(name)(**{k: body.get(k) for k in FIELDS})
+    if not isinstance(made, Body):
+        raise TypeError(f"body={name}: its factory returned {made!r}, not a tendon_rl.envs.bodies.Body")
+    return made
 
 
 def name_of(body) -> str:
     return get(body).name
 
 
-# Poses at which a tendon's moment arm on a joint is looked for: the reference posture
-# and points across each joint's range (a moment arm may vanish at one pose).
-_PROBES = (0.25, 0.5, 0.75)
-_HINGE_SLIDE = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-_TENDON = int(mujoco.mjtTrn.mjTRN_TENDON)
+def parts(body, model: mujoco.MjModel | None = None) -> Parts:
+    """The joints, actuators and tendons of ``body`` in ``model`` (see :meth:`Body.parts`)."""
+    return get(body).parts(model)
 
 
-def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """d length / d q of every tendon, dense ``[ntendon, nv]`` (MuJoCo keeps it sparse)."""
-    dense = np.zeros((model.ntendon, model.nv))
-    if model.ntendon and model.nv:
-        mujoco.mju_sparse2dense(dense, data.ten_J, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind)
-    return dense
-
-
-def _moment_arms(model: mujoco.MjModel) -> np.ndarray:
-    """max |d length / d q| of each tendon on each dof, ``[ntendon, nv]``, over the probe poses."""
-    data = mujoco.MjData(model)
-    arms = np.zeros((model.ntendon, model.nv))
-    poses = [model.qpos0.copy()]
-    for f in _PROBES:
-        q = model.qpos0.copy()
-        for j in range(model.njnt):
-            if model.jnt_type[j] in _HINGE_SLIDE and model.jnt_limited[j]:
-                lo, hi = model.jnt_range[j]
-                q[model.jnt_qposadr[j]] = lo + f * (hi - lo)
-        poses.append(q)
-    for q in poses:
-        data.qpos[:] = q
-        mujoco.mj_forward(model, data)
-        arms = np.maximum(arms, np.abs(tendon_jacobian(model, data)))
-    return arms
-
-
-def _name(model, kind, i: int) -> str:
-    return mujoco.mj_id2name(model, kind, i) or f"#{i}"
-
-
-def parts(body, model: mujoco.MjModel) -> Parts:
-    """The joints, actuators and tendons of ``body`` in ``model``, named in config or found
-    from the model, checked: every actuator pulls one tendon of its own, every joint is
-    a limited hinge or slide that some actuated tendon drives."""
-    b = get(body)
-    if b.is_leg:
-        return LEG
-    p = _parts(b.name, b.joints, b.tendons, b.actuators, model)
-    unknown = [j for j, _, _ in b.reach or () if j not in p.joints]
-    if unknown:
-        raise ValueError(f"body.reach names {', '.join(map(repr, unknown))}, not a tracked joint of body={b.name} "
-                         f"(tracked: {', '.join(p.joints)})")
-    return p
-
-
-def _parts(label, joints, tendons, actuators, model) -> Parts:
-    A, J, Tn = mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_TENDON
-    if model.nu == 0:
-        raise ValueError(f"body={label}: the model has no actuators")
-    if model.ntendon == 0:
-        raise ValueError(f"body={label}: the model has no tendons")
-
-    def ids(kind, names, what):
-        out = []
-        for n in names:
-            i = mujoco.mj_name2id(model, kind, n)
-            if i < 0:
-                raise ValueError(f"body={label}: the model has no {what} {n!r}")
-            out.append(i)
-        return out
-
-    pulled = {}  # tendon id -> actuator ids pulling it
-    for a in range(model.nu):
-        if model.actuator_trntype[a] == _TENDON:
-            pulled.setdefault(int(model.actuator_trnid[a, 0]), []).append(a)
-    if actuators is not None:
-        act = ids(A, actuators, "actuator")
-    elif tendons is not None:
-        act = []
-        for t in ids(Tn, tendons, "tendon"):
-            if t not in pulled:
-                raise ValueError(f"body={label}: no actuator pulls tendon {_name(model, Tn, t)!r}")
-            act += pulled[t]
-    else:
-        act = list(range(model.nu))
-    ten = []
-    for a in act:
-        if model.actuator_trntype[a] != _TENDON:
-            raise ValueError(f"body={label}: actuator {_name(model, A, a)!r} pulls no tendon (a tendon-driven "
-                             "body's actuators act on tendons; name the others out with body.actuators=[...])")
-        ten.append(int(model.actuator_trnid[a, 0]))
-    if len(set(ten)) != len(ten):
-        raise ValueError(f"body={label}: each actuator must pull a tendon of its own; tendon "
-                         f"{_name(model, Tn, max(ten, key=ten.count))!r} has several")
-    if tendons is not None and [_name(model, Tn, t) for t in ten] != list(tendons):
-        raise ValueError(f"body={label}: body.tendons {list(tendons)} are not the tendons the actuators pull "
-                         f"({[_name(model, Tn, t) for t in ten]})")
-    if joints is not None:
-        jnt = ids(J, joints, "joint")
-    else:
-        jnt = [j for j in range(model.njnt) if model.jnt_type[j] in _HINGE_SLIDE]
-        if not jnt:
-            raise ValueError(f"body={label}: the model has no hinge or slide joint")
-    arms = _moment_arms(model)
-    for j in jnt:
-        name = _name(model, J, j)
-        if model.jnt_type[j] not in _HINGE_SLIDE:
-            raise ValueError(f"body={label}: joint {name!r} is not a hinge or slide joint")
-        if not model.jnt_limited[j]:
-            raise ValueError(f"body={label}: joint {name!r} has no range (limited=false); tracking targets need one")
-        if not (arms[ten, model.jnt_dofadr[j]] > 1e-9).any():
-            raise ValueError(f"body={label}: no tendon drives joint {name!r}"
-                             + ("" if joints is not None else " (name the driven ones with body.joints=[...])"))
-    return Parts(tuple(_name(model, J, j) for j in jnt), tuple(_name(model, A, a) for a in act),
-                 tuple(_name(model, Tn, t) for t in ten))
-
-
-def loaded(body: Body) -> mujoco.MjModel:
-    """``body``'s MJCF model as its file has it (no springs added)."""
-    return _load(body.name, *version(body))
-
-
-def version(body: Body) -> tuple:
-    """What a model of ``body`` is cached by: its file, as it is now (an edited file is read again)."""
-    stat = Path(body.path).stat()
-    return body.path, stat.st_mtime_ns, stat.st_size
-
-
-@functools.lru_cache(maxsize=16)
-def _load(name: str, path: str, *_) -> mujoco.MjModel:
-    try:
-        return mujoco.MjModel.from_xml_path(path)
-    except ValueError as e:
-        raise ValueError(f"body={name}: {path} does not load: {str(e).splitlines()[0]}") from None
+def target_range(body, joints, joint_range) -> np.ndarray:
+    """The range ``[n, 2]`` each of ``joints`` spans in the tracking targets of ``body``."""
+    return get(body).target_range(tuple(joints), np.asarray(joint_range, dtype=np.float64))
 
 
 def frame_skip(body, timestep: float) -> int:
-    """Physics steps per control step of ``body`` at physics ``timestep``: 1 for the leg
-    (its control period is its physics step, as published), else CONTROL_DT / timestep."""
-    if get(body).is_leg:
-        return 1
-    n = int(round(CONTROL_DT / timestep))
-    if n < 1 or abs(n * timestep - CONTROL_DT) > 1e-9:
-        raise ValueError(f"timestep must divide the control period {CONTROL_DT} s of body={name_of(body)}; "
-                         f"got {timestep!r}")
+    """Physics steps per control step of ``body`` at physics ``timestep``: its control
+    period (:meth:`Body.control_dt`) over the timestep, which must divide it."""
+    b = get(body)
+    dt = b.control_dt(timestep)
+    n = int(round(dt / timestep))
+    if n < 1 or abs(n * timestep - dt) > 1e-9:
+        raise ValueError(f"timestep must divide the control period {dt} s of body={b.name}; got {timestep!r}")
     return n
+

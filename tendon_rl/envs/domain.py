@@ -241,13 +241,15 @@ def load(task: str, stiffness=0.0, time_limit: float | None = None, random=None,
     env_kwargs = dict(environment_kwargs or {})
     if "time_limit" in env_kwargs:
         raise TypeError("give time_limit as load()'s own keyword (seconds), not in environment_kwargs")
-    if b.is_leg:
-        physics = Physics.from_xml_string(*get_model_and_assets(spec.variant, stiffness, **options))
+    xml = b.xml(spec.variant, stiffness, **options)
+    if xml is not None:
+        physics = Physics.from_xml_string(xml, {})
     else:
         physics = Physics.from_model(dm_mujoco.wrapper.MjModel(make_model(stiffness=stiffness, body=b, **options)))
-        physics.body = b
-        # its control period: several physics steps (frame skip), as in the batched env
-        spec = dataclasses.replace(spec, n_sub_steps=spec.n_sub_steps * bodies.frame_skip(b, physics.timestep()))
+    physics.body = b
+    skip = bodies.frame_skip(b, physics.timestep())
+    if skip != 1:  # its control period: several physics steps, as in the batched env
+        spec = dataclasses.replace(spec, n_sub_steps=spec.n_sub_steps * skip)
     if "control_timestep" in env_kwargs and "n_sub_steps" in env_kwargs:
         raise ValueError("Both n_sub_steps and control_timestep were supplied.")
     if "control_timestep" in env_kwargs:

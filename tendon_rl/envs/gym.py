@@ -144,10 +144,7 @@ class TendonLegGymEnv(gymnasium.Env):
 
     def render(self):
         if self.render_mode == "rgb_array":
-            from tendon_rl.envs.model import CAMERA  # imported with the physics, not at registration
-
-            camera = CAMERA if self.physics.layout.is_leg else -1  # another body: MuJoCo's free camera
-            return self._env.physics.render(height=480, width=640, camera_id=camera)
+            return self._env.physics.render(height=480, width=640, camera_id=self.physics.body.camera)
         return None
 
     def close(self):

@@ -15,7 +15,6 @@ lengths.
 
 from __future__ import annotations
 
-import copy
 import functools
 import math
 from dataclasses import dataclass
@@ -27,10 +26,10 @@ from tendon_rl.envs import bodies
 
 VARIANTS = ("air", "walk", "gantry")
 INTEGRATORS = ("Euler", "implicit", "implicitfast", "RK4", "discrete")
-TENDONS = bodies.LEG.tendons  # T0, T1, T2
+TENDONS = ("T0", "T1", "T2")  # muscle Ti pulls tendon Ti
 # Elastic element of a tendon: the paper's linear spring, or one that is slack when short.
 SPRINGS = ("two_way", "tension_only")
-JOINTS = bodies.LEG.joints  # hip, knee
+JOINTS = ("hip", "knee")
 # Stiffness values of the published sweep, N/m.
 PUBLISHED_STIFFNESS = (0.0, 500.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0, 15000.0, 20000.0)
 # Total mass of the PPO ("gantry") body, kg; the other variants weigh 7.703 kg.
@@ -377,68 +376,6 @@ def make_model(
         Off in the published runs, where the Euler step at dt = the activation time
         constant (0.01 s) lets an activation reach 2.0 after one step at ctrl 1.
     """
-    b = bodies.get(body)
-    if not b.is_leg:
-        return _mjcf_model(b, stiffness, spring=spring, stiffness_poly=stiffness_poly,
-                           series_stiffness=series_stiffness, tendon_damping=tendon_damping,
-                           integrator=integrator, timestep=timestep, limit_activation=limit_activation)
-    xml = model_xml(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
-                    series_stiffness=series_stiffness, tendon_damping=tendon_damping,
-                    integrator=integrator, timestep=0.01 if timestep is None else timestep,
-                    limit_activation=limit_activation)
-    return mujoco.MjModel.from_xml_string(xml)
-
-
-_INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-                "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}
-
-
-def _mjcf_model(body: bodies.Body, stiffness, *, spring, stiffness_poly, series_stiffness, tendon_damping,
-                integrator, timestep, limit_activation) -> mujoco.MjModel:
-    """An MJCF body with the leg's elastic options on each actuated tendon (MjSpec edits)."""
-    if not isinstance(limit_activation, (bool, np.bool_)):
-        raise ValueError(f"limit_activation must be True or False; got {limit_activation!r}")
-    check_choice("spring", spring, SPRINGS)
-    check_choice("integrator", integrator, INTEGRATORS)
-    if series_stiffness is not None:
-        raise ValueError(f"series_stiffness is the leg's (a slider between each muscle and its tendon, built into "
-                         f"its model); body={body.name} has the parallel spring only: series_stiffness=null")
-    poly = check_stiffness_poly(stiffness_poly)
-    if poly is not None and spring != "tension_only":
-        raise ValueError("stiffness_poly needs spring=tension_only (the polynomial acts only when stretched)")
-    damping = check_stiffness(tendon_damping, "tendon_damping")
-    dt = None if timestep is None else _positive("timestep", timestep)
-    base = bodies.loaded(body)
-    parts = bodies.parts(body, base)
-    ks = check_tendon_stiffness(stiffness, tendons=parts.tendons)
-    return copy.copy(_compiled(body, bodies.version(body), ks, spring, poly, damping, integrator, dt,
-                               bool(limit_activation)))
-
-
-@functools.lru_cache(maxsize=32)
-def _compiled(body, version, ks, spring, poly, damping, integrator, dt, limit_activation) -> mujoco.MjModel:
-    # Compiling a myo-sim model takes ~0.1 s (its meshes): a model of the same options is
-    # compiled once, and each caller gets its own copy.
-    base = bodies.loaded(body)
-    parts = bodies.parts(body, base)
-    data = mujoco.MjData(base)  # at qpos0, the reference posture
-    mujoco.mj_forward(base, data)
-    spec = mujoco.MjSpec.from_file(body.path)
-    b2, c3 = poly or (0.0, 0.0)
-    for name, k in zip(parts.tendons, ks):
-        rest = float(data.ten_length[base.tendon(name).id])
-        tendon = spec.tendon(name)
-        tendon.stiffness = [k, b2, c3] if spring == "tension_only" else [k, 0.0, 0.0]
-        # Two-way: the spring pushes below L0 too; tension-only: slack in the dead band [0, L0].
-        tendon.springlength = [0.0, rest] if spring == "tension_only" else [rest, rest]
-        tendon.damping = [damping, *list(tendon.damping)[1:]]
-    if limit_activation:
-        for name in parts.actuators:
-            actuator = spec.actuator(name)
-            if int(actuator.dyntype) != int(mujoco.mjtDyn.mjDYN_NONE):
-                actuator.actlimited, actuator.actrange = 1, [0.0, 1.0]
-    spec.option.integrator = _INTEGRATORS[integrator]
-    if dt is not None:
-        spec.option.timestep = dt
-    return spec.compile()
+    return bodies.get(body).model(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
+                                  series_stiffness=series_stiffness, tendon_damping=tendon_damping,
+                                  integrator=integrator, timestep=timestep, limit_activation=limit_activation)

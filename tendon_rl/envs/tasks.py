@@ -34,9 +34,9 @@ class Task:
     reset_noise: bool = False
     description: str = ""
 
-    def target(self, rng, layout: "Layout | None" = None, control_dt: float | None = None) -> np.ndarray | None:
+    def target(self, rng, layout: "Layout", control_dt: float) -> np.ndarray | None:
         """The episode's joint-angle target, ``[time_limit, joints]``, or None if it has none
-        (``layout``: the body's, None: the leg's; ``control_dt``: its control period, s)."""
+        (``layout``: the body's; ``control_dt``: its control period, s)."""
         return None
 
     def reward(self, x_before: np.ndarray, obs: dict, target_now: np.ndarray | None,
@@ -49,15 +49,11 @@ class Task:
 class Tracking(Task):
     """Follow a joint-angle target; reward is minus the squared angle error (rad^2)."""
 
-    def target(self, rng, layout=None, control_dt=None) -> np.ndarray:
+    def target(self, rng, layout, control_dt) -> np.ndarray:
         # 10 postures over the episode (300 steps each in 3000); ceil: any length is covered
         hold = -(-self.time_limit // 10)
-        if layout is None or layout.is_leg:
-            if self.name == "cyclical":
-                return targets.cyclical(self.time_limit, PHYSICS_DT * self.n_sub_steps)
-            return targets.point_to_point(rng, n_levels=10, hold=hold)
         if self.name == "cyclical":
-            return targets.sinusoids(layout.target_range, self.time_limit, control_dt)
+            return layout.body.cyclical_target(self.time_limit, control_dt, layout.target_range)
         return targets.point_to_point(rng, n_levels=10, hold=hold, ranges=layout.target_range)
 
     def reward(self, x_before, obs, target_now, control_dt):
@@ -97,17 +93,20 @@ TASKS: dict[str, Task] = {
 }
 
 
-# Tasks on the leg's walk and gantry variants; the other bodies have one model, in the air.
-LEG_ONLY = ("walk", "locomotion")
-
-
-def get_task(name: str, body="leg") -> Task:
+def get_task(name: str, body=bodies.DEFAULT) -> Task:
+    """The task ``name``, if ``body`` has its variant (the leg's walk and gantry are its own)."""
     check_choice("task", name, tuple(TASKS))
     b = bodies.get(body)
-    if name in LEG_ONLY and not b.is_leg:
+    if TASKS[name].variant not in b.variants:
         raise ValueError(f"task {name} is the leg's (its {TASKS[name].variant} variant); body={b.name} has "
-                         f"{', '.join(t for t in TASKS if t not in LEG_ONLY)}")
+                         f"{', '.join(tasks_of(b))}")
     return TASKS[name]
+
+
+def tasks_of(body) -> tuple[str, ...]:
+    """The tasks ``body`` runs: those of its variants."""
+    variants = bodies.get(body).variants
+    return tuple(t for t, task in TASKS.items() if task.variant in variants)
 
 
 @dataclass(frozen=True)
@@ -122,7 +121,7 @@ class Layout:
     stiffness_poly: np.ndarray  # [m, 2] their quadratic and cubic terms
     damping: np.ndarray  # [m] the tendons' dampers, N·s/m
     series_stiffness: np.ndarray  # [len(series)] N/m
-    is_leg: bool
+    body: bodies.Body  # whose layout it is
     joints: tuple[str, ...]  # names of the tracked joints
     tendon_names: tuple[str, ...]  # the tendon actuator i pulls, which carries its spring
     actuator_names: tuple[str, ...]
@@ -135,32 +134,26 @@ class Layout:
     ctrlrange: np.ndarray  # [m, 2]
 
     @classmethod
-    def of(cls, model: mujoco.MjModel, body="leg") -> "Layout":
+    def of(cls, model: mujoco.MjModel, body=bodies.DEFAULT) -> "Layout":
         def qposadr(names):
             return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
                              if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
 
         b = bodies.get(body)
-        p = bodies.parts(b, model)
-        if b.is_leg:
-            series = qposadr(f"series_{t}" for t in TENDONS)
-            n = len(TENDONS)  # the parallel springs' tendons come first (then the muscles' paths, if series)
-            tendons, chassis = np.arange(n), qposadr(("rootx", "rootz"))
-            series_k = (np.array([model.jnt_stiffness[model.joint(f"series_{t}").id] for t in TENDONS])
-                        if len(series) else np.zeros(0))
-        else:
-            series, chassis, series_k = np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0)
-            tendons = np.array([model.tendon(t).id for t in p.tendons])
+        p = b.parts(model)
+        # (the leg's parallel springs' tendons come first, then the muscles' paths, if series)
+        tendons = np.array([model.tendon(t).id for t in p.tendons])
+        series, series_k = b.series(model)
         actuators = np.array([model.actuator(a).id for a in p.actuators])
         actadr = model.actuator_actadr[actuators]
         joint_ids = [model.joint(j).id for j in p.joints]
-        return cls(qposadr(p.joints), chassis, series, model.tendon_lengthspring[tendons].copy(),
+        return cls(qposadr(p.joints), b.chassis(model), series, model.tendon_lengthspring[tendons].copy(),
                    model.tendon_stiffnesspoly[tendons].copy(), model.tendon_damping[tendons].copy(), series_k,
-                   is_leg=b.is_leg, joints=p.joints, tendon_names=p.tendons, actuator_names=p.actuators,
+                   body=b, joints=p.joints, tendon_names=p.tendons, actuator_names=p.actuators,
                    tendons=tendons, actuators=actuators, gear=model.actuator_gear[actuators, 0].copy(),
                    act=None if (actadr < 0).any() else actadr,
                    joint_range=model.jnt_range[joint_ids].copy(),
-                   target_range=bodies.target_range(b, p.joints, model.jnt_range[joint_ids]),
+                   target_range=b.target_range(p.joints, model.jnt_range[joint_ids].copy()),
                    ctrlrange=model.actuator_ctrlrange[actuators].copy())
 
     @functools.cached_property
@@ -168,6 +161,28 @@ class Layout:
         """The body's action rules (shape, range, clipping, the messages naming its
         actuators), which every interface asks."""
         return ActionRules(self.actuator_names, self.ctrlrange, muscles=self.act is not None)
+
+    # How observe() picks the body's entries out of MuJoCo's arrays: a slice (a view, no
+    # copy) where they are the first ones in order (the leg's), else the indices.
+    @functools.cached_property
+    def tendon_index(self) -> slice | np.ndarray:
+        return _index(self.tendons)
+
+    @functools.cached_property
+    def actuator_index(self) -> slice | np.ndarray:
+        return _index(self.actuators)
+
+    @functools.cached_property
+    def act_index(self) -> slice | np.ndarray | None:
+        return None if self.act is None else _index(self.act)
+
+    @functools.cached_property
+    def unit_gear(self) -> bool:
+        return bool((self.gear == 1.0).all())
+
+
+def _index(ids: np.ndarray) -> slice | np.ndarray:
+    return slice(0, len(ids)) if np.array_equal(ids, np.arange(len(ids))) else ids
 
 
 def observation_shapes(layout: Layout, task: Task) -> dict[str, tuple[int, ...]]:
@@ -230,13 +245,11 @@ def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_
     ``ctrl`` clipped to its range as MuJoCo clips it (an out-of-range action is observed as
     the clipped action it steps as).
     """
-    n = len(layout.tendons)
-    if layout.is_leg:  # the springs' tendons come first
-        length, velocity = ten_length[:, :n], ten_velocity[:, :n]
-        muscle = -actuator_force
-    else:
-        length, velocity = ten_length[:, layout.tendons], ten_velocity[:, layout.tendons]
-        muscle = -actuator_force[:, layout.actuators] * layout.gear
+    n, t = len(layout.tendons), layout.tendon_index
+    length, velocity = ten_length[:, t], ten_velocity[:, t]
+    muscle = -actuator_force[:, layout.actuator_index]
+    if not layout.unit_gear:
+        muscle = muscle * layout.gear
     spring, energy = spring_tension(layout, stiffness[..., :n], length)
     if len(layout.series):
         s = qpos[:, layout.series]
@@ -244,7 +257,7 @@ def observe(layout: Layout, qpos, qvel, act, ten_length, ten_velocity, actuator_
     if layout.act is None:
         activation = np.clip(ctrl[:, layout.actuators], layout.ctrlrange[:, 0], layout.ctrlrange[:, 1])
     else:
-        activation = np.array(act if layout.is_leg else act[:, layout.act])
+        activation = np.array(act[:, layout.act_index])
     obs = {
         "joint_pos": qpos[:, layout.leg],
         "joint_vel": qvel[:, layout.leg],

@@ -58,8 +58,9 @@ def rows(s: Sweep, experiment: str = NAME, condition: str = "") -> list[dict]:
     curves and each task's RMSE."""
     errors = {task: s.g2p.rmse(a) for task, a in s.attempts.items()}
     layout = s.g2p.layout
-    # What holding the initial posture scores on the same targets: another body's scale of "good".
-    baselines = {} if layout.is_leg else {task: s.g2p.baseline_rmse(goal) for task, goal in s.goals.items()}
+    # What holding the initial posture scores on the same targets: another body's scale of "good"
+    # (the paper's body's rows are the published table's).
+    baselines = {} if layout.body.published else {task: s.g2p.baseline_rmse(goal) for task, goal in s.goals.items()}
     out = []
     for m, (k, i) in enumerate(s.members):
         base = dict(experiment=experiment, condition=condition, stiffness=k, run=i)

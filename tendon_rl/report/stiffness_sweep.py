@@ -21,17 +21,20 @@ from tendon_rl.report.schema import rmse_mean_joint
 from tendon_rl.report.stats import compare, paired, spearman
 
 NAME = "stiffness_sweep"
+# The body the paper's claims were measured on, as a recorded config names it (the report
+# reads records only: it asks no body, tendon_rl.envs being out of its reach).
+PAPER_BODY = "leg"
 
 
 def body_name(ctx: Context) -> str:
     """The body the sweep ran on, from its recorded config (the leg when none is recorded)."""
     body = (ctx.config or {}).get("body") or {}
-    return body.get("name", "leg") if isinstance(body, dict) else "leg"
+    return body.get("name", PAPER_BODY) if isinstance(body, dict) else PAPER_BODY
 
 
 def applicable(body: str) -> dict[str, str]:
     """Why each claim of the paper does not apply to ``body`` (empty: all apply)."""
-    if body == "leg":
+    if body == PAPER_BODY:
         return {}
     return {"2": (f"not applicable to body={body}: its mid-range (2k-10k N/m) is the leg's, whose tendons wrap "
                   "10 cm pulleys on a 7.7 kg leg; the same K on another body's moment arms and masses is another "
@@ -215,7 +218,7 @@ class StiffnessSweep(ExperimentReport):
     def section(self, ctx: Context, e: pd.DataFrame) -> tuple[list[str], tuple[str, ...]]:
         lines = []
         body = body_name(ctx)
-        if body != "leg":
+        if body != PAPER_BODY:
             lines += [f"Body: {body}. Claim 1 (how K shapes learning the inverse map) applies to any body and is "
                       f"tested; claim 2 is {applicable(body)['2']}.", ""]
         for metric, title in (("rmse", "RMSE (rad) per stiffness and task, ignoring the first 25% of samples:"),
@@ -287,6 +290,9 @@ class StiffnessSweep(ExperimentReport):
             colors = k_colors(ks)
             fig, axes = plt.subplots(1, len(tasks), figsize=(max(5.0, 0.55 * len(ks) + 2) * len(tasks), 4.5),
                                      squeeze=False)
+            # the joints the rows name (the leg's: hip and knee)
+            rows = ctx.df[(ctx.df["experiment"] == NAME) & (ctx.df["metric"] == "rmse")]
+            joints = [str(j) for j in rows["joint"].unique() if j != "mean"]
             for ax, task in zip(axes[0], tasks):
                 t = r3[r3["task"] == task]
                 data = [t[t["stiffness"] == k]["value"].to_numpy() for k in ks]
@@ -298,7 +304,7 @@ class StiffnessSweep(ExperimentReport):
                     patch.set_alpha(0.7)
                 ax.set_xticks(range(len(ks)), [fk(k) for k in ks], rotation=45)
                 ax.set_xlabel("tendon stiffness K (N/m)")
-                ax.set_ylabel("RMSE (rad), mean of hip and knee" if body_name(ctx) == "leg"
+                ax.set_ylabel(f"RMSE (rad), mean of {' and '.join(joints)}" if len(joints) <= 2
                               else "RMSE (rad), mean of the joints")
                 ax.set_title(f"{task}: tracking error per K")
                 ax.grid(alpha=0.3, axis="y")

@@ -72,9 +72,9 @@ def record_attempt(path: Path, model, rec, g2p: G2P, body, name: str) -> None:
     qpos = np.tile(model.qpos0, (len(joints), 1))
     qpos[:, g2p.layout.leg] = joints
     extras = {key: rec[key][0].numpy() for key in ("muscle_force", "spring_force", "elastic_energy")}
-    more = {} if body.is_leg else {
-        "control": rec["command"][0].numpy(),
-        "extra_names": {key: [f"{key} {t}" for t in g2p.layout.tendon_names] for key in extras}}
+    more = {"control": rec["command"][0].numpy(),
+            "extra_names": {key: [f"{key} {t}" for t in g2p.layout.tendon_names] for key in extras}
+            } if body.scales_controls else {}
     record_trajectory(path, model, qpos, dt=g2p.dt, body=body, activation=rec["activation"][0].numpy(),
                       tendon_length=rec["tendon_length"][0].numpy(), tendon_force=rec["tendon_force"][0].numpy(),
                       target=rec["target"][0].numpy(), name=name, extra_scalars=extras, **more)
@@ -106,7 +106,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     c = cfg.algo
     k = stiffness_value(cfg.stiffness)  # a number, or one per tendon: the run's one entry of a batch's list
     body = body_of(cfg.body)
-    if cfg.task == "walk" and not body.is_leg:
+    if cfg.task == "walk" and "walk" not in body.variants:
         raise ConfigError(f"task=walk is the leg's (its walk variant); body={body.name} runs task=air")
     with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{stiffness_text(k)}_s{cfg.seed}") as log:
         g2p = G2P(c, [cfg.seed], **cfg.model, **body_options(cfg))

@@ -19,7 +19,7 @@ from tendon_rl.algos.configs import G2PConfig
 from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import bodies
-from tendon_rl.envs.tasks import PHYSICS_DT, Layout
+from tendon_rl.envs.tasks import Layout
 OPEN_LOOP_CHUNK = 500  # samples per simulation in one collected batch of an attempt (at most)
 
 
@@ -66,12 +66,9 @@ class G2P:
 
         self.cfg, self.seeds, self.progress = cfg, list(seeds), progress
         self.model_options = model_options
-        self.layout = Layout.of(make_model(**model_options), model_options.get("body", "leg"))
-        if self.layout.is_leg:
-            # The control period of the air tasks: one physics step.
-            self.dt = float(model_options.get("timestep", PHYSICS_DT))
-        else:
-            self.dt = bodies.CONTROL_DT
+        model = make_model(**model_options)
+        self.layout = Layout.of(model, model_options.get("body", bodies.DEFAULT))
+        self.dt = self.layout.body.control_dt(model.opt.timestep)  # the control period of the air tasks
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
         inverse_map = make_inverse_map([torch_generator(r) for r in rngs], cfg.hidden,
                                        3 * len(self.layout.joints), len(self.layout.actuators))
@@ -99,7 +96,7 @@ class G2P:
         collector.shutdown()
         self.diverged |= data["diverged"].any(-1).numpy()
         self.data = data.select("kinematics", "activation")
-        if not self.layout.is_leg:
+        if self.layout.body.scales_controls:
             self.data["activation"] = self._unit(data["activation"])
         return data
 
@@ -111,23 +108,18 @@ class G2P:
     def predict(self, kinematics: np.ndarray) -> np.ndarray:
         """The controls ``[R, T, m]`` the maps give for ``[R, T, 3n]`` kinematics."""
         out = self.trainer.predict(kinematics)
-        if self.layout.is_leg:
+        if not self.layout.body.scales_controls:
             return out
         lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
         return (lo + (hi - lo) * out).astype(out.dtype)
 
     def cyclical_target(self, n_samples: int) -> np.ndarray:
-        """The body's cyclical target ``[T, n]``: the leg's published ellipse, else
-        :func:`tendon_rl.targets.sinusoids` within each joint's target range (its range, or
-        what the body reaches: :func:`tendon_rl.envs.bodies.target_range`)."""
-        if self.layout.is_leg:
-            return targets.cyclical(n_samples)
-        return targets.sinusoids(self.layout.target_range, n_samples, self.dt)
+        """The body's cyclical target ``[T, n]`` (:meth:`tendon_rl.envs.bodies.Body.cyclical_target`)
+        within each joint's target range."""
+        return self.layout.body.cyclical_target(n_samples, self.dt, self.layout.target_range)
 
     def p2p_target(self, seed: int, n_samples: int, levels: int) -> np.ndarray:
         """The body's point-to-point target of a run seeded ``seed``, within its joints' target ranges."""
-        if self.layout.is_leg:
-            return targets.p2p_target(seed, n_samples, levels)
         return targets.p2p_target(seed, n_samples, levels, ranges=self.layout.target_range)
 
     def baseline_rmse(self, target_angles: np.ndarray) -> np.ndarray:
@@ -172,7 +164,7 @@ class G2P:
         start = int(round(self.cfg.refine_drop * kin.shape[1]))
         command = attempt["command"][:, start:].clone()
         new = TensorDict(kinematics=torch.as_tensor(kin[:, start:], dtype=torch.float32),
-                         activation=command if self.layout.is_leg else self._unit(command),
+                         activation=self._unit(command) if self.layout.body.scales_controls else command,
                          batch_size=[self.runs, kin.shape[1] - start])
         self.data = torch.cat([self.data, new], dim=1)
 
