@@ -128,6 +128,16 @@ def body_of(c):
                        for k in ("name", *bodies.FIELDS)})
 
 
+def body_numerics(c) -> int:
+    """The version of the numbers of the body a body config names (:attr:`Body.numerics`),
+    for a run's identity; 1 where the config names no body (its check says why, after the
+    run is named)."""
+    try:
+        return body_of(c).numerics
+    except ValueError:
+        return 1
+
+
 def _body(c) -> None:
     """The body's own checks, its model's parts included (a missing part: one line); raised
     here, as the messages name their field (body.path, body=NAME) themselves."""

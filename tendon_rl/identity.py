@@ -32,11 +32,14 @@ EXPERIMENT_RECORD = "experiment.json"  # reproduce: what an out holds (experimen
 LEG_BODY = {"name": "leg", "path": None, "joints": None, "tendons": None, "actuators": None}
 
 
-def of(cfg, ignore=(), **extra) -> dict:
+def of(cfg, ignore=(), body_numerics: int = 1, **extra) -> dict:
     """The identity of ``cfg``: its fields but those in ``ignore`` (the ones that say where
     output goes or how it is watched: each command's config names its own, as what is
     not identity in one, ``runs`` say, is in another), resolved to plain data, under their
-    recorded names, with ``extra`` set (what the config leaves implicit)."""
+    recorded names, with ``extra`` set (what the config leaves implicit). ``body_numerics``:
+    the version of the numbers of the body that ``cfg.body`` names (its ``Body.numerics``),
+    in the body part from 2 (absent at 1: runs recorded before bodies had versions keep
+    their identity)."""
     # (Key by key: resolving Hydra's own node would need the run directory this names.)
     names = [f.name for f in fields(cfg)] if is_dataclass(cfg) else list(cfg)
     data = {k: _plain(getattr(cfg, k) if is_dataclass(cfg) else cfg[k]) for k in names if k not in ignore}
@@ -45,17 +48,18 @@ def of(cfg, ignore=(), **extra) -> dict:
         data["model"] = model_identity(data["model"])
     if isinstance(data.get("body"), dict) and data["body"].get("reach", 0) is None:
         data["body"] = {k: v for k, v in data["body"].items() if k != "reach"}  # (runs before body.reach keep their ids)
-    if data.get("body") == LEG_BODY:  # the leg: as before bodies, so its runs and outs keep their identity
+    if data.get("body") == LEG_BODY and body_numerics == 1:  # the leg: as before bodies, so its runs keep their identity
         del data["body"]
-    elif isinstance(data.get("body"), dict) and data["body"].get("name") in BODY_NUMERICS:
-        data["body"] = data["body"] | {"numerics": BODY_NUMERICS[data["body"]["name"]]}
+    elif isinstance(data.get("body"), dict) and body_numerics > 1:
+        data["body"] = data["body"] | {"numerics": body_numerics}
     return data | extra
 
 
-def experiment(cfg, ignore, numerics: int) -> dict:
-    """The identity of a ``reproduce`` experiment (``cfg.experiment``, ``ignore`` as in
-    :func:`of`) whose numbers are at version ``numerics`` (:class:`tendon_rl.experiments.Experiment`)."""
-    data = of(cfg, ignore)
+def experiment(cfg, ignore, numerics: int, body_numerics: int = 1) -> dict:
+    """The identity of a ``reproduce`` experiment (``cfg.experiment``, ``ignore`` and
+    ``body_numerics`` as in :func:`of`) whose numbers are at version ``numerics``
+    (:class:`tendon_rl.experiments.Experiment`)."""
+    data = of(cfg, ignore, body_numerics)
     data |= {k: v | data.get(k, {}) for k, v in EXPERIMENT_SECTIONS_BEFORE.items()}
     if numerics > 1:  # (absent at 1: outs written before numbers had versions resume)
         data["numerics"] = numerics
@@ -111,12 +115,6 @@ def _recorded_names(data):
     if isinstance(data, dict):
         return {RENAMED.get(k, k): _recorded_names(v) for k, v in data.items()}
     return data
-
-
-# Bodies whose runs give other numbers than when they were first recorded, by version, so
-# that a run (or out) computed before is run again rather than found complete. 2:
-# motorfinger's targets span what it reaches (envs.mjcf_body.REACH), not its joints' ranges.
-BODY_NUMERICS = {"motorfinger": 2}
 
 
 # Model options added after runs were recorded: at these defaults they stay out of a

@@ -33,7 +33,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, renamed_overrides, resolver_text
-from tendon_rl.config import body_of
+from tendon_rl.config import body_numerics, body_of
 from tendon_rl.envs import bodies
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.experiments import EXPERIMENTS
@@ -69,7 +69,7 @@ BODY_EXPERIMENTS = ("stiffness_sweep",)
 def identity(cfg: DictConfig) -> dict:
     """What the numbers of an experiment depend on (not where they go, how many runs, or how
     batched): :func:`tendon_rl.identity.experiment`."""
-    return identity_.experiment(cfg, NOT_IDENTITY, EXPERIMENTS[cfg.experiment].numerics)
+    return identity_.experiment(cfg, NOT_IDENTITY, EXPERIMENTS[cfg.experiment].numerics, body_numerics(cfg.body))
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:

@@ -39,7 +39,7 @@ def identity(cfg: DictConfig) -> dict:
     plain list, or a number as the float it always was."""
     algo = algos.registry.of(cfg)
     numerics = {"numerics": algo.numerics} if algo.numerics > 1 else {}  # (absent at 1: older runs keep their ids)
-    return identity_.of(cfg, NOT_IDENTITY, algo_name=algo.name,
+    return identity_.of(cfg, NOT_IDENTITY, config.body_numerics(cfg.body), algo_name=algo.name,
                         task=algo.task if cfg.task is None else cfg.task, stiffness=stiffness_value(cfg.stiffness),
                         **numerics)
 

@@ -234,7 +234,7 @@ def test_a_run_recorded_before_a_numbers_version_is_another_run():
         assert held["numerics"] == g2p
         before = {k: v for k, v in held.items() if k != "numerics"}
         assert identity.digest(before) != identity.digest(held)
-    assert run_identity(config("algo=g2p", "body=motorfinger"))["body"]["numerics"] == identity.BODY_NUMERICS["motorfinger"]
+    assert run_identity(config("algo=g2p", "body=motorfinger"))["body"]["numerics"] == mjcf_body.NUMERICS["motorfinger"] == 2
     assert "numerics" not in run_identity(config("algo=g2p", "body=myoelbow"))["body"]
     # ids recorded before G2P's numbers version 2 (`train algo=g2p body=B stiffness=500 seed=0`)
     assert run_id(config("algo=g2p", "body=myoelbow", "stiffness=500")) != "air-k500-s0-7ac65d124b"

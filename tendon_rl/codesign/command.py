@@ -26,6 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from tendon_rl.codesign.config import NOT_IDENTITY, CodesignConfig
 from tendon_rl import identity as identity_
 from tendon_rl.commands import CONFIG_DIR, check_choices, resolver_text
+from tendon_rl.config import body_numerics
 from tendon_rl.errors import ConfigError, one_line_errors
 from tendon_rl.fields import check, describe
 from tendon_rl.files import write_atomic
@@ -58,7 +59,7 @@ def identity(cfg: DictConfig) -> dict:
     :func:`tendon_rl.identity.of` and :data:`NUMERICS`; ``walk_search`` only for
     ``objective=walk`` (unused in the air)."""
     unused = () if cfg.objective == "walk" else ("walk_search",)
-    return identity_.of(cfg, (*NOT_IDENTITY, *unused), numerics=NUMERICS)
+    return identity_.of(cfg, (*NOT_IDENTITY, *unused), body_numerics(cfg.body), numerics=NUMERICS)
 
 
 def prepare_out(out: Path, cfg: DictConfig) -> None:

@@ -22,7 +22,6 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.identity import BODY_NUMERICS
 from tendon_rl.envs.bodies import CONTROL_DT, Parts, check_names, check_reach
 from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, _positive, check_choice, check_stiffness,
                                   check_stiffness_poly, check_tendon_stiffness)
@@ -39,6 +38,11 @@ _MYO_SIM = {"myoelbow": "legacy/elbow/myoelbow_1dof6muscles.xml",
 # ranges: these are the 1st-99th percentiles of its babbled postures, rounded to 0.01 rad
 # (tests/test_bodies.py measures them again). A sinusoid over 80 % of the joints' own
 # ranges would ask pip and dip for 0.84 rad they cannot reach at that K.
+# The versions of myo-sim bodies' numbers (Body.numerics) where they are not 1: a body whose
+# runs give other numbers than when they were first recorded is at a new version, so that a
+# run (or out) computed before is run again rather than found complete (tendon_rl.identity).
+# 2: motorfinger's targets span what it reaches (REACH), not its joints' ranges.
+NUMERICS = {"motorfinger": 2}
 REACH_STIFFNESS = 500.0  # N/m
 REACH = {"motorfinger": {"IFadb": (-0.14, 0.24), "IFmcp": (0.06, 0.62), "IFpip": (0.0, 0.01),
                          "IFdip": (0.0, 0.03)}}
@@ -132,8 +136,7 @@ def _myo_sim(name: str, path, reach, fields) -> MjcfBody:
         raise ValueError(f"body.path is for body=mjcf; body={name} is myo-sim`s")
     if reach is None:
         reach = REACH.get(name)
-    # (their numbers' versions: the identities' record of them, tendon_rl.identity)
-    return from_file(name, myo_sim_path(name), reach=reach, numerics=BODY_NUMERICS.get(name, 1), **fields)
+    return from_file(name, myo_sim_path(name), reach=reach, numerics=NUMERICS.get(name, 1), **fields)
 
 
 def myoelbow(path=None, reach=None, **fields) -> MjcfBody:
