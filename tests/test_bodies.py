@@ -241,6 +241,19 @@ def test_a_run_recorded_before_a_numbers_version_is_another_run():
     assert run_id(config("algo=g2p", "body=myofinger", "stiffness=500")) != "air-k500-s0-8bd8598839"
 
 
+def test_a_bodys_own_numbers_version_enters_its_runs_identity(monkeypatch):
+    """Any body versions its numbers (Body.numerics): from 2 it is in a run's identity, so a
+    body from a file (here body=mjcf, as another package's would be) gets new ids when raised."""
+    from helpers import ROOT, config
+
+    from tendon_rl.train import identity as run_identity
+
+    cfg = config("algo=g2p", "body=mjcf", f"body.path={ROOT / 'tests' / 'data' / 'two_tendons.xml'}")
+    assert "numerics" not in run_identity(cfg)["body"]
+    monkeypatch.setattr(mjcf_body, "mjcf", lambda path=None, **f: mjcf_body.from_file("mjcf", path, numerics=3, **f))
+    assert run_identity(cfg)["body"]["numerics"] == 3
+
+
 def test_body_reach_sets_the_range_an_mjcf_bodys_targets_span_and_is_refused_in_one_line_where_wrong(tmp_path):
     """A model's joint ranges may be wider than its tendons can move it (as motorfinger's):
     ``body.reach`` names the range per joint; its targets, in the env as in G2P, follow it,
