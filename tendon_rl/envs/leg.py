@@ -6,8 +6,8 @@ they did before there were other bodies, bit for bit:
 - it has the ``walk`` and ``gantry`` variants (a chassis on sliders, on the floor), so the
   walk and locomotion tasks are its own;
 - its control period is its physics step (0.01 s, as published): no frame skip;
-- its tracking targets are the published ones: the cyclical ellipse (sampled at the
-  published 100 Hz) and postures within :data:`tendon_rl.targets.LEG_RANGES`;
+- its tracking targets are the published ones: the cyclical ellipse (sampled every control
+  step: 0.01 s as published) and postures within :data:`tendon_rl.targets.LEG_RANGES`;
 - its controls are muscle activations in [0, 1], used as they are: G2P's map and the
   babbling are not scaled from the control range [0, 1] to [0, 1] (the same in exact
   arithmetic, but a few float operations apart), and recordings log the activations only;
@@ -63,9 +63,9 @@ class Leg:
         return np.array(targets.LEG_RANGES, dtype=np.float64)
 
     def cyclical_target(self, samples: int, dt: float, target_range) -> np.ndarray:
-        # The published ellipse at the published 100 Hz: the leg's tracking tasks hold one
-        # physics step per control step.
-        return targets.cyclical(samples)
+        # The published ellipse, one sample per control step of dt s: 0.01 s (100 Hz) as
+        # published; a dm_control env of another control_timestep samples it at that.
+        return targets.cyclical(samples, dt)
 
     def control_dt(self, timestep: float) -> float:
         return float(timestep)
