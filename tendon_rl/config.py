@@ -74,7 +74,8 @@ def body_tendons(c) -> tuple[str, ...]:
 class ModelConfig:
     """Physical and numerical options of the leg (published values by default)."""
 
-    tendon_damping: float = option(100.0, "parallel damper of each tendon", unit="N·s/m",
+    tendon_damping: float = option(100.0, "parallel damper of each tendon (body=feedback_leg sets 0: the "
+                                   "study's has none)", unit="N·s/m",
                                    rule=number(0.0, words="a finite number >= 0 (N·s/m)"))
     integrator: str = option("Euler", "MuJoCo integrator (Euler: published)", rule=one_of(*INTEGRATORS))
     limit_activation: bool = option(False, "clamp muscle activations to [0, 1]; the published runs reach 2 (README)")
@@ -194,4 +195,8 @@ def validate(cfg: DictConfig) -> None:
 
 ConfigStore.instance().store(name="train_schema", node=TrainConfig)
 for _name in bodies.names():
-    ConfigStore.instance().store(group="body", name=_name, node=BodyConfig(name=_name))
+    if _name in bodies.MODEL_DEFAULTS:  # (its group sets model.* too: it is placed at the config's root)
+        ConfigStore.instance().store(group="body", name=_name, package="_global_",
+                                     node={"body": BodyConfig(name=_name), "model": bodies.MODEL_DEFAULTS[_name]})
+    else:
+        ConfigStore.instance().store(group="body", name=_name, node=BodyConfig(name=_name))

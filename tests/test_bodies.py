@@ -189,7 +189,7 @@ def test_an_mjcf_body_finds_its_parts_and_names_what_is_missing(tmp_path):
          r"^body=mjcf: no tendon drives joint 'free_spin' \(name the driven ones with body.joints=\[...\]\)$"),
         ({"name": "mjcf"}, r"^body=mjcf needs body.path=FILE"),
         ({"name": "mjcf", "path": str(tmp_path / "absent.xml")}, "^body.path must be an MJCF file; .* does not exist$"),
-        ("arm", "^body must be one of leg, myoelbow, motorfinger, myofinger, mjcf; got 'arm'$"),
+        ("arm", "^body must be one of leg, myoelbow, motorfinger, myofinger, mjcf, feedback_leg; got 'arm'$"),
     ]
     for bad, message in errors:
         with pytest.raises(ValueError, match=message):
@@ -304,10 +304,11 @@ def test_every_body_is_a_body_and_the_leg_s_rules_are_its_own():
     assert leg.variants == ("air", "walk", "gantry") and not leg.scales_controls and leg.published
     assert bodies.frame_skip("leg", 0.01) == 1 and bodies.frame_skip("myoelbow", 0.002) == 5
     np.testing.assert_array_equal(leg.cyclical_target(3000, 0.01, None), targets.cyclical(3000))
-    grep = subprocess.run(["grep", "-rnE", r'is_leg|(name|body) *[!=]= *"(leg|myoelbow|motorfinger|myofinger|mjcf)"',
+    grep = subprocess.run(["grep", "-rnE",
+                           r'is_leg|(name|body) *[!=]= *"(leg|myoelbow|motorfinger|myofinger|mjcf|feedback_leg)"',
                            "tendon_rl", "--include=*.py"], capture_output=True, text=True, cwd=ROOT).stdout
     outside = [line for line in grep.splitlines()
-               if not re.match(r"^tendon_rl/([^:]*/)?(leg[^/:]*|bodies)(/[^:]*)?\.py:", line)]
+               if not re.match(r"^tendon_rl/([^:]*/)?((feedback_)?leg[^/:]*|bodies)(/[^:]*)?\.py:", line)]
     assert outside == []
 
 

@@ -53,7 +53,7 @@ def command(site, cwd, *args):
 def test_the_readme_body_shows_in_help_and_trains_with_g2p(site, tmp_path):
     p = command(site, tmp_path, "tendon_rl.train", "--help")
     assert p.returncode == 0, p.stderr
-    assert f"one of leg, myoelbow, motorfinger, myofinger, mjcf, {NAME}" in p.stdout
+    assert f"one of leg, myoelbow, motorfinger, myofinger, mjcf, feedback_leg, {NAME}" in p.stdout
     p = command(site, tmp_path, "tendon_rl.train", "algo=g2p", f"body={NAME}", "stiffness=500",
                 *(f"algo.{o}" for o in G2P_TINY), "out=runs")
     assert p.returncode == 0, p.stderr
@@ -83,4 +83,4 @@ def test_the_readme_body_runs_in_reproduce_and_codesign(site, tmp_path):
     # a name no package registers is refused in one line, naming the registered ones
     p = command(site, tmp_path, "tendon_rl.train", "algo=g2p", "body=nobody")
     assert p.returncode != 0
-    assert f"body must be one of leg, myoelbow, motorfinger, myofinger, mjcf, {NAME}; got 'nobody'" in p.stderr
+    assert f"body must be one of leg, myoelbow, motorfinger, myofinger, mjcf, feedback_leg, {NAME}; got 'nobody'" in p.stderr

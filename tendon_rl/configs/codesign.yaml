@@ -1,7 +1,8 @@
 # `python -m tendon_rl.codesign`: the typed config (tendon_rl/codesign/config.py); `--help` lists it.
 defaults:
   - codesign_schema
-  # body=NAME: leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE)
+  # body=NAME: leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE),
+  #   feedback_leg (the kinematic-feedback study's)
   - body: leg
   - override hydra/job_logging: none
   - _self_

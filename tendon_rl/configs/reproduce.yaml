@@ -2,7 +2,8 @@
 # (tendon_rl/experiments/configs.py), with its published defaults; `--help` lists them.
 defaults:
   - experiment: stiffness_sweep
-  # body=NAME (stiffness_sweep): leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE)
+  # body=NAME (stiffness_sweep): leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE),
+  #   feedback_leg (the kinematic-feedback study's)
   - body: leg
   - override hydra/job_logging: none
   - _self_

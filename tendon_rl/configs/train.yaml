@@ -3,7 +3,8 @@
 defaults:
   - train_schema
   - algo: random
-  # body=NAME: leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE)
+  # body=NAME: leg (the paper's), myoelbow, motorfinger, myofinger, mjcf (body.path=FILE),
+  #   feedback_leg (the kinematic-feedback study's)
   - body: leg
   # A sweep (-m) runs its jobs in parallel, one process per core (hydra.launcher.n_jobs, default
   # -1: all cores). One option runs them elsewhere: hydra/launcher=ray (a local Ray instance, or a

@@ -8,7 +8,8 @@ algorithms ask it and test no body's name.
 
 Bodies are found by name (``body=NAME``): tendon_rl's own (the paper's leg,
 :class:`tendon_rl.envs.leg.Leg`; myo-sim's elbow and fingers and any MJCF file,
-:class:`tendon_rl.envs.mjcf_body.MjcfBody`) and those another package names in the
+:class:`tendon_rl.envs.mjcf_body.MjcfBody`; the leg of the kinematic-feedback study,
+:class:`tendon_rl.envs.feedback_leg.FeedbackLeg`) and those another package names in the
 ``tendon_rl.bodies`` entry-point group. Each name leads to a factory, given as
 ``"module:function"`` and imported only when that body is asked for: it takes the body
 config's fields (``path``, ``joints``, ``tendons``, ``actuators``, ``reach``; None where
@@ -37,7 +38,10 @@ CONTROL_DT = 0.01
 # tendon_rl's own bodies, as another package's would be named (imported on first use).
 _BUILT_IN = {"leg": "tendon_rl.envs.leg:make", "myoelbow": "tendon_rl.envs.mjcf_body:myoelbow",
              "motorfinger": "tendon_rl.envs.mjcf_body:motorfinger", "myofinger": "tendon_rl.envs.mjcf_body:myofinger",
-             "mjcf": "tendon_rl.envs.mjcf_body:mjcf"}
+             "mjcf": "tendon_rl.envs.mjcf_body:mjcf", "feedback_leg": "tendon_rl.envs.feedback_leg:make"}
+# The model options (``model.*``) whose default a built-in body's config group sets, where
+# its own is not the leg's: the feedback study's leg has no tendon damper.
+MODEL_DEFAULTS = {"feedback_leg": {"tendon_damping": 0.0}}
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,7 @@ class Body(Protocol):
     def model(self, variant: str = "air", stiffness=0.0, **options) -> mujoco.MjModel:
         """Its MuJoCo model of ``variant``, with the parallel springs of ``stiffness`` (one
         K for every actuated tendon, or one each) and the model options of
-        :func:`make_model` applied."""
+        :func:`make_model` applied (an option not given: its own default)."""
         ...
 
     def xml(self, variant: str = "air", stiffness=0.0, **options) -> str | None:

@@ -343,7 +343,7 @@ def make_model(
     spring: str = "two_way",
     stiffness_poly=None,
     series_stiffness=None,
-    tendon_damping: float = 100.0,
+    tendon_damping: float | None = None,
     integrator: str = "Euler",
     timestep: float | None = None,
     limit_activation: bool = False,
@@ -353,11 +353,13 @@ def make_model(
     Args:
       variant: the leg's ``air`` (chassis fixed, the foot never reaches the floor), ``walk``
         (chassis slides along x) or ``gantry`` (slides along x and, on a
-        spring-damper, along z; 14 kg in all). The other bodies have one model.
+        spring-damper, along z; 14 kg in all); the feedback leg's ``air`` and
+        ``contact``. The other bodies have one model.
       stiffness: the parallel elastic element K, N/m: one number for all
         tendons, or one per tendon (the leg's T0, T1, T2).
-      body: ``leg`` (the paper's), ``myoelbow``, ``motorfinger``, ``myofinger``, or an
-        MJCF body (:func:`tendon_rl.envs.bodies.get`). On an MJCF body each actuated
+      body: ``leg`` (the paper's), ``myoelbow``, ``motorfinger``, ``myofinger``,
+        ``feedback_leg`` (:mod:`tendon_rl.envs.feedback_leg`) or an MJCF body
+        (:func:`tendon_rl.envs.bodies.get`). On an MJCF body each actuated
         tendon gets the parallel spring and damper, rest length = its length at the
         body's reference posture (qpos0).
       spring: ``two_way`` (the paper's linear spring, pushing when shorter than the
@@ -368,14 +370,18 @@ def make_model(
         a compliant tendon in series between each muscle and the bone, on a slider
         whose displacement (``qpos[-3:]``) is its stretch. Use ``integrator="discrete"``
         at 100 Hz (README, "Series-elastic tendons"). The leg's only.
-      tendon_damping: the parallel damper of each tendon, N·s/m.
+      tendon_damping: the parallel damper of each tendon, N·s/m; None: the body's own (the
+        leg's and the MJCF bodies' 100, as published; the feedback leg's none).
       integrator: MuJoCo integrator; the published runs used ``Euler``.
         ``discrete`` stays stable at very high K.
-      timestep: physics timestep, s; None: the body's own (the leg's 0.01, myo-sim's 0.002).
+      timestep: physics timestep, s; None: the body's own (the leg's 0.01, myo-sim's 0.002,
+        the feedback leg's 0.005).
       limit_activation: clamp the muscle activations to [0, 1] (MuJoCo's ``actlimited``).
         Off in the published runs, where the Euler step at dt = the activation time
         constant (0.01 s) lets an activation reach 2.0 after one step at ctrl 1.
     """
+    # (a default left out: the body's own, so that every interface builds the same model of it)
+    own = {} if tendon_damping is None else {"tendon_damping": tendon_damping}
     return bodies.get(body).model(variant, stiffness, spring=spring, stiffness_poly=stiffness_poly,
-                                  series_stiffness=series_stiffness, tendon_damping=tendon_damping,
-                                  integrator=integrator, timestep=timestep, limit_activation=limit_activation)
+                                  series_stiffness=series_stiffness, integrator=integrator, timestep=timestep,
+                                  limit_activation=limit_activation, **own)
