@@ -32,7 +32,8 @@ PATHS = {"T_M0": ("S_M0", ("Hip", "S_J0_0"), "S_L0_3", ("Knee", "S_J1_1"), "S_L1
          "T_M2": ("S_M2", ("Hip", "S_J0_0"), "S_L0_2", ("Knee", "S_J1_0"), "S_L1_0")}
 SITES = {"S_M0": ("Chassis", (0.4, 0, 1.8)), "S_M2": ("Chassis", (0.4, 0, 1.5)), "S_M1": ("Chassis", (-0.4, 0, 1.5)),
          "S_J0_0": ("Thigh", (-0.15, 0, 0)), "S_J0_1": ("Thigh", (0.15, 0, 0)), "S_L0_1": ("Thigh", (0.05, 0, -0.1)),
-         "S_L0_0": ("Thigh", (-0.05, 0, -0.1)), "S_L0_2": ("Thigh", (-0.1, 0, -0.25)), "S_L0_3": ("Thigh", (0, 0, -0.25)),
+         "S_L0_0": ("Thigh", (-0.05, 0, -0.1)), "S_L0_2": ("Thigh", (-0.1, 0, -0.25)),
+         "S_L0_3": ("Thigh", (0, 0, -0.25)),
          "S_J1_0": ("Shank", (-0.15, 0, 0)), "S_J1_1": ("Shank", (0.15, 0, 0)), "S_L1_0": ("Shank", (-0.05, 0, -0.1)),
          "S_L1_1": ("Shank", (0.05, 0, -0.1))}
 
@@ -190,13 +191,14 @@ def test_the_contact_variant_is_the_spec_s_v2():
     mass = 1.0 / np.linalg.inv(_full_mass(m, d))[z.dofadr[0], z.dofadr[0]]
     assert mass == pytest.approx(6.1195, abs=5e-5)
     tau, ratio = 0.01, 10.0
-    np.testing.assert_allclose([z.stiffness[0], m.dof_damping[z.dofadr[0]]], [mass / (tau * ratio) ** 2, 2 * mass / tau],
-                               rtol=1e-9)
-    np.testing.assert_allclose([z.stiffness[0], m.dof_damping[z.dofadr[0]]], [611.95, 1223.91], rtol=1e-3)
+    k, b = z.stiffness[0], m.dof_damping[z.dofadr[0]]
+    np.testing.assert_allclose([k, b], [mass / (tau * ratio) ** 2, 2 * mass / tau], rtol=1e-9)
+    np.testing.assert_allclose([k, b], [611.95, 1223.91], rtol=1e-3)
     # at qpos0 the shank's capsule reaches 0.085 m into the floor (world z = -0.5)
     np.testing.assert_allclose(m.geom("floor").pos, [0, 0, -0.5])
     assert _lowest_point(m, d) == pytest.approx(-0.5 - 0.085, abs=1e-9)
-    assert d.ncon >= 1 and {(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[:d.ncon]} == {("floor", "L1")}
+    touching = {(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[:d.ncon]}
+    assert d.ncon >= 1 and touching == {("floor", "L1")}
     assert min(c.dist for c in d.contact[:d.ncon]) == pytest.approx(-0.085, abs=1e-9)
     assert (m.geom_contype == 1).all() and (m.geom_conaffinity == 1).all()
     # contact uses MuJoCo's defaults

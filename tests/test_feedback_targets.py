@@ -80,7 +80,8 @@ def test_the_fixed_cyclical_task_is_the_spec_s_loop_of_499_samples_repeated_10_t
     assert steps[498].max() <= steps[:498].max()
     # the corners' angles: a step of 0.6347 rad, and a closing segment of 0.5712 rad
     theta = np.linspace(0, 2 * np.pi * 10 / 11, 10)
-    assert np.diff(theta)[0] == pytest.approx(0.6347, abs=5e-5) and 2 * np.pi - theta[-1] == pytest.approx(0.5712, abs=5e-5)
+    assert np.diff(theta)[0] == pytest.approx(0.6347, abs=5e-5)
+    assert 2 * np.pi - theta[-1] == pytest.approx(0.5712, abs=5e-5)
 
 
 def test_a_random_cyclical_task_is_the_spec_s_and_the_authors_first_task_of_seed_0():
@@ -101,7 +102,8 @@ def test_a_random_cyclical_task_is_the_spec_s_and_the_authors_first_task_of_seed
     early = filtfilt(np.ones(50) / 50, 1, np.concatenate([raw[:-1], raw[:-1], raw]))[499:998]
     assert abs(early[0] - AUTHORS_ROWS[0][0]) > 1e-3
     # and a Generator draws U[0, 1) features too
-    assert ((0 <= F.random_features(np.random.default_rng(0))) & (F.random_features(np.random.default_rng(0)) < 1)).all()
+    drawn = F.random_features(np.random.default_rng(0))
+    assert drawn.shape == (10,) and ((0 <= drawn) & (drawn < 1)).all()
 
 
 def test_the_cycle_period_sweep_is_50_periods_with_l_from_10_to_200():
