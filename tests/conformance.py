@@ -17,7 +17,8 @@ import tendon_rl  # noqa: F401  (registers the gymnasium ids)
 from tendon_rl.envs import domain, make_env
 from tendon_rl.envs.sb3 import make_vec_env
 
-BODIES = ("leg", "myoelbow", "motorfinger", "myofinger")
+BODIES = ("leg", "myoelbow", "motorfinger", "myofinger", "feedback_leg")
+MYO_SIM = ("myoelbow", "motorfinger", "myofinger")  # the bodies read from myo-sim's files
 INTERFACES = ("torchrl", "gym", "vector", "sb3", "dm_control")
 GYM_IDS = {"cyclical": "tendon_rl/TendonLegCyclical-v0", "p2p": "tendon_rl/TendonLegP2P-v0"}
 K = 200.0  # N/m on every tendon
@@ -29,9 +30,17 @@ ACTUATORS = {
     "myoelbow": (("TRIlong", "TRIlat", "TRImed", "BIClong", "BICshort", "BRA"), (0.001, 1.0), True),
     "motorfinger": (("extn", "adabR", "adabL", "mflx", "dflx"), (-1.0, 0.0), False),
     "myofinger": (("extn", "adabR", "adabL", "mflx", "dflx"), (0.0, 1.0), True),
+    "feedback_leg": (("T_M0", "T_M1", "T_M2"), (0.0, 1.0), True),
 }
 FINGER = ("IFadb", "IFmcp", "IFpip", "IFdip")
-JOINTS = {"leg": ("hip", "knee"), "myoelbow": ("r_elbow_flex",), "motorfinger": FINGER, "myofinger": FINGER}
+JOINTS = {"leg": ("hip", "knee"), "myoelbow": ("r_elbow_flex",), "motorfinger": FINGER, "myofinger": FINGER,
+          "feedback_leg": ("Hip", "Knee")}
+# Each body's control period, s: the paper's 0.01, but the feedback study's leg's 0.005.
+CONTROL_DT = {"feedback_leg": 0.005}
+
+
+def control_dt(body) -> float:
+    return CONTROL_DT.get(body, 0.01)
 OBS_KEYS = ("joint_pos", "joint_vel", "tendon_length", "tendon_force", "activation", "muscle_force",
             "spring_force", "elastic_energy", "target")
 
@@ -165,7 +174,8 @@ class DM(Driver):
 
     def __init__(self, body, task="cyclical", n=1, seed=0, limit=None):
         assert n == 1
-        self.env = domain.load(task, K, random=seed, body=body, time_limit=None if limit is None else 0.01 * limit)
+        self.env = domain.load(task, K, random=seed, body=body,
+                               time_limit=None if limit is None else control_dt(body) * limit)
 
     def reset(self):
         ts = self.env.reset()

@@ -277,7 +277,7 @@ def test_unseeded_envs_differ_and_set_seed_follows_torchrl():
                                rtol=0, atol=0)
 
 
-@pytest.mark.parametrize("body", ["leg", "myoelbow"])
+@pytest.mark.parametrize("body", ["leg", "myoelbow", "feedback_leg"])
 def test_a_random_rollout_is_each_simulation_stepped_alone_in_plain_mujoco_bit_for_bit(body):
     """``env.rollout()`` with TorchRL's random policy, against a reference written here: the
     action spec's own ``rand()`` draws from the same torch seed, each simulation stepped in

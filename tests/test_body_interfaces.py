@@ -13,17 +13,20 @@ from gymnasium.utils.env_checker import check_env
 from torchrl.envs.utils import check_env_specs
 
 import tendon_rl  # noqa: F401  (registers the gymnasium ids)
-from tendon_rl import targets
+from tendon_rl import feedback_targets, targets
 from tendon_rl.envs import domain, make_env
 from tendon_rl.envs import tasks as T
 from tests.helpers import config
 
 MJCF = str(Path(__file__).parent / "data" / "two_tendons.xml")
 BODIES = {"myoelbow": "myoelbow", "motorfinger": "motorfinger", "myofinger": "myofinger",
-          "mjcf": {"name": "mjcf", "path": MJCF}}
+          "mjcf": {"name": "mjcf", "path": MJCF}, "feedback_leg": "feedback_leg"}
 # (joints, actuators' control range) of each, from its file
 PARTS = {"myoelbow": (("r_elbow_flex",), (0.001, 1.0), 6), "motorfinger": (("IFadb", "IFmcp", "IFpip", "IFdip"), (-1.0, 0.0), 5),
-         "myofinger": (("IFadb", "IFmcp", "IFpip", "IFdip"), (0.0, 1.0), 5), "mjcf": (("hinge",), (-1.0, 0.0), 2)}
+         "myofinger": (("IFadb", "IFmcp", "IFpip", "IFdip"), (0.0, 1.0), 5), "mjcf": (("hinge",), (-1.0, 0.0), 2),
+         "feedback_leg": (("Hip", "Knee"), (0.0, 1.0), 3)}
+# Each body's control period, s: the paper's 100 Hz, but the feedback study's leg's 200 Hz.
+CONTROL_DT = {"feedback_leg": 0.005}
 
 
 @pytest.mark.parametrize("name", BODIES)
@@ -36,7 +39,7 @@ def test_torchrl_specs_hold_for_every_body(name):
     np.testing.assert_array_equal(env.action_spec.space.high, np.full((2, m), hi, np.float32))
     names = T.observation_names(env.layout, env.task)
     assert names["joint_pos"] == names["target"] == joints and len(names["tendon_length"]) == m
-    assert env.control_dt == pytest.approx(0.01)
+    assert env.control_dt == pytest.approx(CONTROL_DT.get(name, 0.01))
     with pytest.raises(ValueError, match="^task locomotion is the leg's"):
         make_env("locomotion", body=BODIES[name])
 
@@ -65,10 +68,14 @@ class _BodyConformance(test_utils.EnvironmentTestMixin):
         spec = self.environment.action_spec()
         yield from np.random.default_rng(0).uniform(spec.minimum, spec.maximum, size=(45, *spec.shape))
 
+    def reference(self, layout, n):
+        """The body's cyclical target: a sinusoid per joint within its target range, at 100 Hz."""
+        return targets.sinusoids(layout.target_range, n, 0.01)
+
     def test_reward_tracks_the_bodys_target(self):
         env = self.environment
         layout = env.physics.layout
-        ref = targets.sinusoids(layout.target_range, 20, 0.01)
+        ref = self.reference(layout, 20)
         step = env.reset()
         np.testing.assert_allclose(step.observation["target"], ref[0])
         action = env.action_spec().maximum
@@ -91,6 +98,14 @@ class MyoFingerConformanceTest(_BodyConformance, absltest.TestCase):
 
 class MjcfConformanceTest(_BodyConformance, absltest.TestCase):
     body = {"name": "mjcf", "path": MJCF}
+
+
+class FeedbackLegConformanceTest(_BodyConformance, absltest.TestCase):
+    body = "feedback_leg"
+
+    def reference(self, layout, n):
+        """Its cyclical target: the study's fixed task (every feature 1), at 200 Hz."""
+        return feedback_targets.cyclical(np.ones(10))[:n]
 
 
 def test_a_g2p_run_on_an_mjcf_body_records_its_joints_and_the_baseline_of_holding_still(tmp_path):

@@ -1,6 +1,7 @@
 """The interface conformance matrix: every body x every interface (issue 22).
 
-Bodies: the leg, myo-sim's myoelbow, motorfinger, myofinger (README "Other bodies").
+Bodies: the leg, myo-sim's myoelbow, motorfinger, myofinger, and the feedback study's leg
+(README "Other bodies").
 Interfaces: the batched TorchRL env (``make_env``), the gymnasium env (``gymnasium.make``),
 the gymnasium vector env (``gymnasium.make_vec``), the SB3 ``VecEnv`` adapter and the
 dm_control domain. For each pair:
@@ -46,15 +47,16 @@ pytest.importorskip("stable_baselines3", reason="stable-baselines3 is the 'bench
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize  # noqa: E402
 
 from tendon_rl.envs.sb3 import make_vec_env  # noqa: E402
-from tests.conformance import (ACTUATORS, BODIES, DM, DRIVERS, GYM_IDS, INTERFACES, JOINTS, K, SB3,  # noqa: E402
-                               Gym, TorchRL, Vector, assert_same_obs, bounds, controls, obs_shapes)
+from tests.conformance import (ACTUATORS, BODIES, DM, DRIVERS, GYM_IDS, INTERFACES, JOINTS, K, MYO_SIM,  # noqa: E402
+                               SB3, Gym, TorchRL, Vector, assert_same_obs, bounds, control_dt, controls,
+                               obs_shapes)
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # gymnasium's advice on Box ranges
 
 
 # The spec itself --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("body", [b for b in BODIES if b != "leg"])
+@pytest.mark.parametrize("body", MYO_SIM)
 def test_the_spec_is_the_bodys_file(body):
     """The actuators' names, order and ranges above are myo-sim's files', read with MuJoCo alone."""
     m = mujoco.MjModel.from_xml_path(str(mjcf_body.myo_sim_path(body)))
@@ -146,9 +148,9 @@ def _torchrl_autoreset(body):
 
 def _gym_autoreset(body):
     env_checker.check_env(gymnasium.make(GYM_IDS["p2p"], body=body, stiffness=K).unwrapped, skip_render_check=True)
-    # A single gymnasium env does not reset itself: its own time limit (0.02 s) truncates,
-    # and a step past it is an error until reset().
-    env = gymnasium.make(GYM_IDS["cyclical"], body=body, stiffness=K, time_limit=0.02)
+    # A single gymnasium env does not reset itself: its own time limit (two control steps)
+    # truncates, and a step past it is an error until reset().
+    env = gymnasium.make(GYM_IDS["cyclical"], body=body, stiffness=K, time_limit=2 * control_dt(body))
     start = env.reset(seed=0)[0]
     a = controls(body, 3)[:, 0]
     assert env.step(a[0])[2:4] == (False, False) and env.step(a[1])[2:4] == (False, True)
@@ -234,7 +236,7 @@ def _sb3_autoreset(body):
 def _dm_control_autoreset(body):
     class Conformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
         def make_object_under_test(self):
-            return domain.load("p2p", K, random=0, body=body, time_limit=0.2)
+            return domain.load("p2p", K, random=0, body=body, time_limit=20 * control_dt(body))
 
         def make_action_sequence(self):  # past the 20-step episodes
             yield from controls(body, 45)[:, 0].astype(np.float64)
@@ -244,7 +246,7 @@ def _dm_control_autoreset(body):
     assert result.wasSuccessful(), result.errors + result.failures
     # dm_env: an episode ends LAST (discount 1 at the time limit), and the next step() begins
     # the next one (FIRST, no reward) with its first observation.
-    env = domain.load("cyclical", K, random=0, body=body, time_limit=0.02)
+    env = domain.load("cyclical", K, random=0, body=body, time_limit=2 * control_dt(body))
     start = env.reset().observation
     a = controls(body, 3)[:, 0]
     assert env.step(a[0]).mid() and (ts := env.step(a[1])).last() and ts.discount == 1.0
