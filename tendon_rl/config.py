@@ -85,6 +85,9 @@ class ModelConfig:
                                  unit="N/m², N/m³")
     series_stiffness: Any = option(None, "a tendon in series with each muscle, one value or three (use "
                                    "integrator=discrete); null: inelastic", unit="N/m")
+    sensor_delay: int = option(0, "sensory delay of an env's observations (PPO's, SAC's): every entry but the "
+                               "target shows what it was this many control steps before; 0: none. G2P's closed "
+                               "loop has its own (algo.feedback.delay)", unit="control steps", rule=integer(0))
 
     CHECKS = (lambda c: _elastic(c),)
 

@@ -120,7 +120,7 @@ def _recorded_names(data):
 # Model options added after runs were recorded: at these defaults they stay out of a
 # run's identity, so the runs and experiments recorded before them keep their identity.
 NEW_MODEL_DEFAULTS = {"limit_activation": False, "spring": "two_way", "stiffness_poly": None,
-                      "series_stiffness": None}
+                      "series_stiffness": None, "sensor_delay": 0}
 
 
 def model_identity(model: dict) -> dict:

@@ -14,6 +14,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from tendon_rl.config import body_of
+from tendon_rl.envs.delay import NOW
 
 
 class NullLogger:
@@ -124,6 +125,12 @@ def body_options(cfg: DictConfig) -> dict:
     return {"body": body_of(cfg.body)}
 
 
+def model_options(cfg: DictConfig) -> dict:
+    """A run's ``model.*`` as a model takes them (:func:`tendon_rl.envs.make_model`): all
+    but ``sensor_delay``, which is its env's."""
+    return {k: v for k, v in cfg.model.items() if k != "sensor_delay"}
+
+
 def tracking_evaluation(env, policy, record: Path | None = None, name: str = "tendon_rl") -> dict:
     """One deterministic episode of ``policy`` on the tracking task of ``env`` (a TorchRL env
     over :class:`~tendon_rl.envs.batched.BatchedTendonEnv`; its simulation 0): the episode's
@@ -137,7 +144,8 @@ def tracking_evaluation(env, policy, record: Path | None = None, name: str = "te
     base = env.base_env if hasattr(env, "base_env") else env
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.rollout(base.task.time_limit, policy, break_when_any_done=False)
-    q = td["next", "joint_pos"][0].numpy().astype(np.float64)
+    # The present postures: under a sensor delay, joint_pos is what the policy sensed.
+    q = td["next", NOW if NOW in td["next"].keys() else "joint_pos"][0].numpy().astype(np.float64)
     goal = td["target"][0].numpy().astype(np.float64)  # the posture wanted after each step
     q0 = np.broadcast_to(base.model.qpos0[base.layout.leg], goal.shape)
     if record is not None:

@@ -27,6 +27,7 @@ from torchrl.envs import EnvBase
 from tendon_rl import seeding
 from tendon_rl.envs import bodies
 from tendon_rl.envs import tasks as T
+from tendon_rl.envs.delay import NOW, SensorDelay, check_delay
 from tendon_rl.envs.model import TENDONS, check_stiffness, check_tendon_stiffness, make_model
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL.value
@@ -63,18 +64,21 @@ class TendonLegEnv(EnvBase):
     actuator of the body (the leg's muscle activations, in [0, 1]), by the body's rules
     (:attr:`action_rules`): one outside its actuator's control range is an error, unless
     ``clip_actions`` (then it is clipped to that range, as in the published runs).
+    ``sensor_delay``: the observations' delay, in control steps (:mod:`tendon_rl.envs.delay`).
     """
 
     def __init__(self, task: str, stiffness=0.0, num_envs: int = 1, seed=None,
                  nthread: int | None = None, device="cpu", clip_actions: bool = False, body="leg",
-                 **model_options):
+                 sensor_delay: int = 0, **model_options):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
+        sensor_delay = check_delay(sensor_delay)
         self.body = bodies.get(body)
         self.task = T.get_task(task, self.body)
         # What a copy is built from (see __reduce__); the seed is filled in below.
         self._init_args = dict(task=task, stiffness=stiffness, num_envs=num_envs, nthread=nthread,
-                               device=device, clip_actions=clip_actions, body=self.body, **model_options)
+                               device=device, clip_actions=clip_actions, body=self.body, sensor_delay=sensor_delay,
+                               **model_options)
         self.clip_actions = bool(clip_actions)
         self.num_envs = n = int(num_envs)
         super().__init__(device=device, batch_size=torch.Size([n]))
@@ -108,6 +112,7 @@ class TendonLegEnv(EnvBase):
         self._diverged = np.zeros(n, dtype=bool)
         self._targets = None
         self._resuming = None  # the observation set_state left for the next reset
+        self._delay = SensorDelay(sensor_delay, n) if sensor_delay else None
         self._seed_streams(seed)
         self._make_specs()
         self._reset_sims(np.arange(n))
@@ -139,6 +144,8 @@ class TendonLegEnv(EnvBase):
     def _make_specs(self):
         n = self.num_envs
         shapes = T.observation_shapes(self.layout, self.task)
+        if self._delay is not None:
+            shapes[NOW] = shapes["joint_pos"]
         self._obs_keys = list(shapes)
         self._obs_sizes = [s[0] for s in shapes.values()]
         self.observation_spec = Composite(
@@ -232,6 +239,8 @@ class TendonLegEnv(EnvBase):
         self._steps[ids] = 0
         self._diverged[ids] = False
         self._warnings[ids] = T.warning_count(self.sim.warning[ids])
+        if self._delay is not None:
+            self._delay.start(ids, self._present())
 
     def restart(self, ids: np.ndarray) -> dict[str, np.ndarray]:
         """Start new episodes in simulations ``ids`` (each from its own stream, as a
@@ -241,6 +250,12 @@ class TendonLegEnv(EnvBase):
         return self._observation()
 
     def _observation(self) -> dict[str, np.ndarray]:
+        """The observation entries as the simulations' sensors report them now."""
+        obs = self._present()
+        return obs if self._delay is None else self._delay.sensed(self._steps, obs)
+
+    def _present(self) -> dict[str, np.ndarray]:
+        """The observation entries of the simulations' present state."""
         d, s = self._derived, self._state
         obs = T.observe(self.layout, s["qpos"], s["qvel"], s["act"], d["ten_length"],
                         d["ten_velocity"], d["actuator_force"], self._stiffness, ctrl=s["ctrl"])
@@ -305,10 +320,13 @@ class TendonLegEnv(EnvBase):
         every simulation (warm start included), steps, divergence flags, targets, stiffness
         and random streams. :meth:`set_state` in a fresh env continues bit for bit."""
         # The observation as last returned (a tendon force is the step's, not the state's).
-        return {"sim": self.sim.state.copy(), "observation": self._observation(),
-                "steps": self._steps.copy(), "diverged": self._diverged.copy(),
-                "targets": None if self._targets is None else self._targets.copy(),
-                "stiffness": self.stiffness.copy(), "rngs": [_rng_state(r) for r in self._rngs]}
+        state = {"sim": self.sim.state.copy(), "observation": self._observation(),
+                 "steps": self._steps.copy(), "diverged": self._diverged.copy(),
+                 "targets": None if self._targets is None else self._targets.copy(),
+                 "stiffness": self.stiffness.copy(), "rngs": [_rng_state(r) for r in self._rngs]}
+        if self._delay is not None:  # what the sensors have yet to report
+            state["sensed"] = self._delay.get_state()
+        return state
 
     def set_state(self, state: dict) -> None:
         """Continue from :meth:`get_state`'s ``state``. The next full reset (the one a
@@ -335,6 +353,14 @@ class TendonLegEnv(EnvBase):
         if state["sim"].shape != self.sim.state.shape:
             raise ValueError(f"state holds {state['sim'].shape[0]} simulations of {state['sim'].shape[1]} "
                              f"values; this env has {self.sim.state.shape[0]} of {self.sim.state.shape[1]}")
+        if ("sensed" in state) != (self._delay is not None):
+            raise ValueError(f"state is of an env {'with' if 'sensed' in state else 'without'} a sensor delay; this "
+                             f"env has sensor_delay={0 if self._delay is None else self._delay.delay}")
+        if self._delay is not None:
+            if next(iter(state["sensed"].values())).shape[1] != self._delay.slots:
+                raise ValueError(f"state is of an env of another sensor delay; this env has "
+                                 f"sensor_delay={self._delay.delay}")
+            self._delay.set_state(state["sensed"])
         self.sim.state[:] = state["sim"]
         self._steps[:], self._diverged[:] = state["steps"], state["diverged"]
         self._targets = None if state["targets"] is None else state["targets"].copy()
@@ -397,7 +423,7 @@ class TendonLegEnv(EnvBase):
         diverged = T.diverged(self.layout, s["qpos"], s["qvel"], warnings > self._warnings)
         self._warnings[:] = warnings
         np.logical_or(self._diverged, diverged, out=self._diverged)
-        obs = self._observation()
+        obs = self._present()
         target_now = None if self._targets is None else self._target_at(self._steps - 1)
         reward = self.task.reward(x_before, obs, target_now, self.control_dt)
         if diverged.any():
@@ -406,6 +432,9 @@ class TendonLegEnv(EnvBase):
             reward = np.where(diverged, 0.0, reward)
             obs = {k: np.where(diverged.reshape(-1, *[1] * (v.ndim - 1)), np.nan_to_num(v, posinf=0.0, neginf=0.0), v)
                    for k, v in obs.items()}
+        if self._delay is not None:
+            self._delay.record(self._steps, obs)
+            obs = self._delay.sensed(self._steps, obs)
         done = np.empty((self.num_envs, 3), dtype=bool)
         done[:, 1] = self._diverged
         done[:, 2] = (self._steps >= self.task.time_limit) & ~self._diverged
@@ -422,20 +451,27 @@ def join_states(states: list[dict]) -> dict:
     if any(v.ndim == 2 for v in k):  # per tendon somewhere: [n, m] everywhere
         m = max(v.shape[1] for v in k if v.ndim == 2)
         k = [v if v.ndim == 2 else np.repeat(v[:, None], m, axis=1) for v in k]
-    return {"sim": np.concatenate([s["sim"] for s in states]),
-            "observation": {key: np.concatenate([s["observation"][key] for s in states]) for key in first["observation"]},
-            "steps": np.concatenate([s["steps"] for s in states]),
-            "diverged": np.concatenate([s["diverged"] for s in states]),
-            "targets": None if first["targets"] is None else np.concatenate([s["targets"] for s in states]),
-            "stiffness": np.concatenate(k), "rngs": [r for s in states for r in s["rngs"]]}
+    joined = {"sim": np.concatenate([s["sim"] for s in states]),
+              "observation": {key: np.concatenate([s["observation"][key] for s in states])
+                              for key in first["observation"]},
+              "steps": np.concatenate([s["steps"] for s in states]),
+              "diverged": np.concatenate([s["diverged"] for s in states]),
+              "targets": None if first["targets"] is None else np.concatenate([s["targets"] for s in states]),
+              "stiffness": np.concatenate(k), "rngs": [r for s in states for r in s["rngs"]]}
+    if "sensed" in first:
+        joined["sensed"] = {key: np.concatenate([s["sensed"][key] for s in states]) for key in first["sensed"]}
+    return joined
 
 
 def split_state(state: dict, rows: slice) -> dict:
     """The part of ``state`` (of an env of many simulations) of the simulations ``rows``."""
-    return {"sim": state["sim"][rows], "observation": {k: v[rows] for k, v in state["observation"].items()},
+    part = {"sim": state["sim"][rows], "observation": {k: v[rows] for k, v in state["observation"].items()},
             "steps": state["steps"][rows], "diverged": state["diverged"][rows],
             "targets": None if state["targets"] is None else state["targets"][rows],
             "stiffness": np.asarray(state["stiffness"])[rows], "rngs": list(state["rngs"][rows])}
+    if "sensed" in state:
+        part["sensed"] = {k: v[rows] for k, v in state["sensed"].items()}
+    return part
 
 
 def _rng_state(rng) -> dict:
@@ -472,7 +508,8 @@ def make_env(task: str, stiffness=0.0, num_envs: int = 1, seed=None, **kwargs) -
         envs differ. ``env.set_seed(s)`` reseeds, TorchRL's way: it returns the next seed,
         and a ``ParallelEnv``'s ``set_seed`` gives each worker its own.
       kwargs: ``nthread``, ``clip_actions`` (clip activations outside [0, 1] rather than
-        refuse them), ``body`` (``leg``, ``myoelbow``, ``motorfinger``, ``myofinger`` or an
+        refuse them), ``sensor_delay`` (observations this many control steps late, but the
+        target; :mod:`tendon_rl.envs.delay`), ``body`` (``leg``, ``myoelbow``, ``motorfinger``, ``myofinger`` or an
         MJCF body, :func:`tendon_rl.envs.bodies.get`) and the model options of
         :func:`tendon_rl.envs.model.make_model`.
     """

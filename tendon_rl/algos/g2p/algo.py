@@ -127,7 +127,7 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
         for task, rec in attempts.items():
             for key, err in ((f"rmse_{task}", g2p.rmse(rec)[0]), (f"baseline_rmse_{task}", g2p.baseline_rmse(goals[task])[0])):
                 metrics[key] = {j: float(e) for j, e in zip(names, err)} | {"mean": float(err.mean())}
-        model = make_model("air", k, **cfg.model, **body_options(cfg))
+        model = make_model("air", k, **g2p.model_options)
         for task, rec in attempts.items():
             record_attempt(run_dir / f"attempt_{task}.rrd", model, rec, g2p, body,
                            name=f"tendon_rl_g2p_{task}_k{stiffness_text(k)}_s{cfg.seed}")

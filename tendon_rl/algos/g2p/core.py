@@ -20,6 +20,8 @@ from tendon_rl.algos.ensemble import torch_generator
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import bodies
 from tendon_rl.envs.tasks import Layout
+from tendon_rl.errors import ConfigError
+
 OPEN_LOOP_CHUNK = 500  # samples per simulation in one collected batch of an attempt (at most)
 
 
@@ -65,6 +67,9 @@ class G2P:
         from tendon_rl.envs.model import make_model
 
         self.cfg, self.seeds, self.progress = cfg, list(seeds), progress
+        if model_options.pop("sensor_delay", 0):
+            raise ConfigError("model.sensor_delay is the observations' delay of an env that a policy observes (PPO, "
+                              "SAC); G2P's attempts are delayed by their closed loop's feedback.delay")
         self.model_options = model_options
         model = make_model(**model_options)
         self.layout = Layout.of(model, model_options.get("body", bodies.DEFAULT))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tendon_rl.algos.common import body_options, logger, tracking_evaluation
+from tendon_rl.algos.common import body_options, logger, model_options, tracking_evaluation
 from tendon_rl.algos.ppo.trainer import PPO
 from tendon_rl.config import stiffness_text, stiffness_value
 from tendon_rl.files import write_figure
@@ -76,7 +76,7 @@ def run(cfg, run_dir: Path) -> dict:
                             checkpoint_every_s=cfg.checkpoint_s)[0]
         diverged = ppo.episodes.diverged[0]
         ev = evaluate(ppo)
-        record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", k, **cfg.model),
+        record_trajectory(run_dir / "eval_episode.rrd", make_model("gantry", k, **model_options(cfg)),
                           ev["qpos"], dt=ppo.control_dt, activation=ev["action"], contacts=True,
                           extra_scalars={"chassis_x": ev["qpos"][:, 0], "reward": ev["reward"]},
                           name=f"tendon_rl_ppo_k{name}_s{cfg.seed}")
