@@ -143,7 +143,7 @@ MUTANTS = [
     _m("next_step_autoreset_keeps_the_ended_reward", "tendon_rl/envs/vector.py", "            reward[~stepped] = 0.0\n",
        "", ("tests/test_vector.py",), "autoreset"),
     _m("split_state_gives_a_group_the_first_simulations", "tendon_rl/envs/batched.py",
-       'return {"sim": state["sim"][rows],', 'return {"sim": state["sim"][:rows.stop - rows.start],',
+       'part = {"sim": state["sim"][rows],', 'part = {"sim": state["sim"][:rows.stop - rows.start],',
        ("tests/test_ppo.py", "tests/test_batched.py"), "groups or state"),
     _m("join_states_keeps_the_first_envs_streams", "tendon_rl/envs/batched.py",
        '"rngs": [r for s in states for r in s["rngs"]]}', '"rngs": first["rngs"]}',
