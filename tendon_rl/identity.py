@@ -46,6 +46,9 @@ def of(cfg, ignore=(), body_numerics: int = 1, **extra) -> dict:
     data = _recorded_names(data)
     if isinstance(data.get("model"), dict):
         data["model"] = model_identity(data["model"])
+    for section in G2P_SECTIONS:
+        if isinstance(data.get(section), dict) and data[section].get("feedback") == OPEN_LOOP:
+            data[section] = {k: v for k, v in data[section].items() if k != "feedback"}
     if isinstance(data.get("body"), dict) and data["body"].get("reach", 0) is None:
         data["body"] = {k: v for k, v in data["body"].items() if k != "reach"}  # (runs before body.reach keep their ids)
     if data.get("body") == LEG_BODY and body_numerics == 1:  # the leg: as before bodies, so its runs keep their identity
@@ -121,6 +124,12 @@ def _recorded_names(data):
 # run's identity, so the runs and experiments recorded before them keep their identity.
 NEW_MODEL_DEFAULTS = {"limit_activation": False, "spring": "two_way", "stiffness_poly": None,
                       "series_stiffness": None, "sensor_delay": 0}
+
+# G2P's feedback (closed loop) came after runs were recorded: open loop, its default, stays
+# out of the identity of the sections that hold G2P's options (train's algo, reproduce's and
+# codesign's g2p), so that open-loop runs and outs keep theirs.
+OPEN_LOOP = {"enabled": False, "p": None, "i": None, "delay": 0}
+G2P_SECTIONS = ("algo", "g2p")
 
 
 def model_identity(model: dict) -> dict:

@@ -7,9 +7,11 @@ imported only when a run starts (:mod:`tendon_rl.algos.registry`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
-from tendon_rl.fields import integer, integers, number, option, optional
+from tendon_rl.fields import Rule, integer, integers, number, option, optional
 
 P_JUMP = 0.01  # probability per sample that a babbled muscle's level jumps (the published babbling)
 
@@ -32,6 +34,41 @@ class RandomConfig:
                                rule=optional(integer(1)))
 
 
+def _gains(v) -> bool:
+    return (isinstance(v, (list, tuple)) or type(v).__name__ == "ListConfig") and len(v) > 0 and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x >= 0 for x in v)
+
+
+GAINS = Rule(lambda v: v is None or _gains(v), "null or a non-empty list of finite numbers >= 0, one per joint",
+             "[]")
+
+
+@dataclass
+class FeedbackConfig:
+    """Closed-loop G2P (the kinematic-feedback study, arXiv 1907.04539): the map is asked for
+    the controls every control step, its velocity input corrected by each joint's angle error
+    (P and I per joint); position and acceleration inputs are the target's. Off: open loop."""
+
+    enabled: bool = option(False, "play the attempts closed loop; false: open loop (the paper's G2P)")
+    p: Any = option(None, "proportional gain per joint, on the angle error; null: the body's published gains "
+                    "(body=feedback_leg: 10, 15), required on every other body", unit="1/s", rule=GAINS)
+    i: Any = option(None, "integral gain per joint, on the error's integral over the attempt (no reset); null: "
+                    "the body's published gains (body=feedback_leg: 2, 6), required on every other body",
+                    unit="1/s²", rule=GAINS)
+    delay: int = option(0, "sensory delay: step i's error is that of the posture d steps before the last one "
+                        "(no feedback in the first d + 1 steps)", unit="control steps", rule=integer(0))
+
+    CHECKS = (lambda c: _open_loop(c),)
+
+
+def _open_loop(c) -> str | None:
+    """Gains or a delay given with the loop open would be ignored: refused instead."""
+    if c.enabled:
+        return None
+    given = next((name for name, off in (("p", None), ("i", None), ("delay", 0)) if getattr(c, name) != off), None)
+    return given and f"{given} is the closed loop's: set enabled=true too (open loop takes no gains or delay)"
+
+
 @dataclass
 class G2PConfig:
     """G2P (motor babbling -> inverse map -> refinement), the published protocol by default."""
@@ -50,6 +87,7 @@ class G2PConfig:
     attempt_samples: int = option(3000, "length of an attempt (30 s)", unit="samples", rule=integer(1))
     p2p_levels: int = option(10, "postures of a point-to-point target, each held attempt_samples / p2p_levels",
                              rule=integer(1))
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
 
     CHECKS = (
         lambda c: (f"babbling_discard must be < babbling_samples ({c.babbling_samples}); got {c.babbling_discard}"

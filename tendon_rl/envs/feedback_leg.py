@@ -51,6 +51,8 @@ MUSCLE_FORCE = 6000.0  # N, every muscle's peak isometric force (the final datas
 # What its tracking targets span (the study's point-to-point draws): the joints' ranges.
 TARGET_RANGES = ((-math.pi / 3, math.pi / 3), (-math.pi / 2, 0.0))  # Hip, Knee, rad
 CAMERA = "track"  # side-on, following the centre of mass
+# The closed loop's published gains (Hip, Knee): P in 1/s, I in 1/s² (spec section 6).
+FEEDBACK_GAINS = ((10.0, 15.0), (2.0, 6.0))
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,7 @@ class FeedbackLeg:
     policy_sees_target = True
     published = False  # the published protocols (adaptation, locomotion, elasticity) are the paper leg's
     camera = CAMERA
+    feedback_gains = FEEDBACK_GAINS  # closed-loop G2P's default (tendon_rl.algos.g2p.feedback)
 
     def xml(self, variant: str = "air", stiffness=0.0, **options) -> str:
         return model_xml(variant, stiffness, **options)

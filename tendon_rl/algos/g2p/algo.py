@@ -1,7 +1,8 @@
 """``algo=g2p``: one G2P run (a batch of one of :class:`~tendon_rl.algos.g2p.core.G2P`).
 
 In the air (``task=air``, the default): babble -> train the map -> cyclical and
-point-to-point attempts. ``task=walk``: babble and train, then the locomotion search on the ``walk``
+point-to-point attempts, open loop or, with ``algo.feedback.enabled=true``, closed loop
+(:mod:`tendon_rl.algos.g2p.feedback`). ``task=walk``: babble and train, then the locomotion search on the ``walk``
 body; the best attempt is recorded to rerun.
 
 ``python -m tendon_rl.train algo=g2p stiffness=7000 seed=3`` is run 3 of
@@ -21,6 +22,7 @@ from omegaconf import DictConfig  # noqa: E402
 
 from tendon_rl.algos.common import body_options, logger  # noqa: E402
 from tendon_rl.algos.g2p.core import G2P  # noqa: E402
+from tendon_rl.algos.g2p.feedback import gains  # noqa: E402
 from tendon_rl.algos.g2p.locomotion import Walker, attempt_kinematics, search  # noqa: E402
 from tendon_rl.config import body_of, stiffness_text, stiffness_value  # noqa: E402
 from tendon_rl.envs import make_model  # noqa: E402
@@ -108,6 +110,11 @@ def run(cfg: DictConfig, run_dir: Path) -> dict:
     body = body_of(cfg.body)
     if cfg.task == "walk" and "walk" not in body.variants:
         raise ConfigError(f"task=walk is the leg's (its walk variant); body={body.name} runs task=air")
+    if c.feedback.enabled:  # (its gains checked against the body's joints before any work)
+        if cfg.task == "walk":
+            raise ConfigError("algo.feedback is the air attempts' closed loop; task=walk's search plays its "
+                              "attempts open loop")
+        gains(c.feedback, body, body.parts().joints, 1, where="algo.feedback")
     with logger(cfg, run_dir, name=f"g2p_{cfg.task}_k{stiffness_text(k)}_s{cfg.seed}") as log:
         g2p = G2P(c, [cfg.seed], **cfg.model, **body_options(cfg))
         g2p.babble([k])

@@ -3,7 +3,8 @@
 A run is (stiffness, seed). :class:`G2P` holds one inverse map per run in one ensemble,
 each with its own data, random streams and optimiser state; everything it does, it does
 for all runs at once (one batched simulation, one vectorised training). A single run is
-a batch of one, and gives the same numbers as inside any batch.
+a batch of one, and gives the same numbers as inside any batch. Attempts are open loop (the
+paper's G2P) or, with ``feedback`` enabled, closed loop (:mod:`tendon_rl.algos.g2p.feedback`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from tendon_rl import seeding, targets
 from tendon_rl.algos.babbling import BabblingCollector, ReplayPolicy
 from tendon_rl.algos.configs import G2PConfig
 from tendon_rl.algos.ensemble import torch_generator
+from tendon_rl.algos.g2p.feedback import RECORDED, Gains, closed_loop, gains
 from tendon_rl.algos.g2p.inverse_map import InverseMapTrainer, make_inverse_map
 from tendon_rl.envs import bodies
 from tendon_rl.envs.tasks import Layout
@@ -46,8 +48,7 @@ def open_loop(activations: np.ndarray, stiffness, seeds, desc: str = "attempts",
     collector = Collector(TransformedEnv(env, StepCounter()), ReplayPolicy(activations),
                           frames_per_batch=n * chunk, total_frames=n * T,
                           auto_register_policy_transforms=False)
-    keys = ["joint_pos", "tendon_length", "tendon_force", "activation", "muscle_force", "spring_force",
-            "elastic_energy", "diverged"]
+    keys = [*RECORDED, "diverged"]
     parts = [b["next"].select(*keys) for b in tqdm(collector, total=T // chunk, desc=desc, unit="chunk",
                                                    disable=not progress, leave=False)]
     collector.shutdown()
@@ -61,7 +62,11 @@ class G2P:
 
     ``model_options`` may name a ``body`` (:mod:`tendon_rl.envs.bodies`; the leg by
     default): the map then goes from the kinematics of its n joints (3n) to its m
-    actuators' controls, each scaled from its control range to the sigmoid's [0, 1]."""
+    actuators' controls, each scaled from its control range to the sigmoid's [0, 1].
+
+    ``cfg.feedback`` enabled: its attempts are closed loop, with the gains of
+    :func:`~tendon_rl.algos.g2p.feedback.gains` (:attr:`feedback`). ``model_options`` may
+    hold ``model.sensor_delay`` at 0 only: the closed loop's delay is ``feedback.delay``."""
 
     def __init__(self, cfg: G2PConfig, seeds, progress: bool = True, **model_options):
         from tendon_rl.envs.model import make_model
@@ -74,6 +79,10 @@ class G2P:
         model = make_model(**model_options)
         self.layout = Layout.of(model, model_options.get("body", bodies.DEFAULT))
         self.dt = self.layout.body.control_dt(model.opt.timestep)  # the control period of the air tasks
+        fb = getattr(cfg, "feedback", None)
+        # The gains of the closed loop, every run's; None: open loop.
+        self.feedback: Gains | None = (gains(fb, self.layout.body, self.layout.joints, len(self.seeds))
+                                       if fb is not None and fb.enabled else None)
         rngs = seeding.generators(self.seeds, len(self.seeds), seeding.MAP)
         inverse_map = make_inverse_map([torch_generator(r) for r in rngs], cfg.hidden,
                                        3 * len(self.layout.joints), len(self.layout.actuators))
@@ -112,7 +121,11 @@ class G2P:
 
     def predict(self, kinematics: np.ndarray) -> np.ndarray:
         """The controls ``[R, T, m]`` the maps give for ``[R, T, 3n]`` kinematics."""
-        out = self.trainer.predict(kinematics)
+        return self.controls(self.trainer.predict(kinematics))
+
+    def controls(self, out: np.ndarray) -> np.ndarray:
+        """The controls of the maps' outputs ``out`` (in [0, 1]): each scaled to its actuator's
+        control range where the body scales its controls."""
         if not self.layout.body.scales_controls:
             return out
         lo, hi = self.layout.ctrlrange[:, 0], self.layout.ctrlrange[:, 1]
@@ -142,18 +155,26 @@ class G2P:
         with tqdm(total=epochs, desc="training", unit="epoch", disable=not self.progress, leave=False) as bar:
             return self.trainer.fit(self.data, epochs, progress=bar)
 
-    def attempt(self, target_angles: np.ndarray, stiffness, desc: str = "attempt") -> TensorDict:
-        """Run each map open-loop on its target ``[R, T, n]`` (rad) at its stiffness.
+    def attempt(self, target_angles: np.ndarray, stiffness, desc: str = "attempt",
+                feedback: Gains | bool | None = None) -> TensorDict:
+        """Run each map on its target ``[R, T, n]`` (rad) at its stiffness: open loop, or
+        closed loop under ``feedback`` (its :class:`~tendon_rl.algos.g2p.feedback.Gains`;
+        None: the config's, :attr:`feedback`; False: open loop whatever the config says).
 
         Returns the recorded attempt (see :func:`open_loop`) with ``target`` and the
-        activations that were applied (``command``).
+        activations that were applied (``command``); closed loop, the map's inputs too
+        (``kinematics``).
         """
         target_angles = np.array(target_angles, dtype=np.float64)  # also makes a broadcast view writable
-        kin = targets.kinematics(target_angles, self.dt)
-        command = self.predict(kin)
-        rec = open_loop(command, stiffness, self.seeds, desc=desc, progress=self.progress, **self.model_options)
-        rec["target"] = torch.as_tensor(target_angles, dtype=torch.float32)
-        rec["command"] = torch.as_tensor(command, dtype=torch.float32)
+        feedback = self.feedback if feedback is None else feedback
+        if isinstance(feedback, Gains):
+            rec = closed_loop(self, target_angles, stiffness, feedback, desc)
+            rec["target"] = torch.as_tensor(target_angles, dtype=torch.float32)
+        else:
+            command = self.predict(targets.kinematics(target_angles, self.dt))
+            rec = open_loop(command, stiffness, self.seeds, desc=desc, progress=self.progress, **self.model_options)
+            rec["target"] = torch.as_tensor(target_angles, dtype=torch.float32)
+            rec["command"] = torch.as_tensor(command, dtype=torch.float32)
         self.diverged |= rec["diverged"].any(-1).numpy()
         return rec
 
@@ -184,6 +205,7 @@ class G2P:
         out = G2P.__new__(G2P)
         out.cfg, out.dt, out.progress, out.model_options = self.cfg, self.dt, self.progress, self.model_options
         out.layout = self.layout
+        out.feedback = None if self.feedback is None else self.feedback.select(index.numpy())
         out.seeds = [self.seeds[i] for i in index.tolist()]
         out.diverged = self.diverged[index.numpy()].copy()
         out.data = None if self.data is None else self.data[index].clone()

@@ -14,6 +14,7 @@ from tqdm import tqdm
 
 from tendon_rl import seeding, targets
 from tendon_rl.algos.configs import WalkSearchConfig
+from tendon_rl.errors import ConfigError
 
 N_FEATURES = 10
 FEATURE_RANGE = (0.4, 0.9)
@@ -66,6 +67,9 @@ class Walker:
     def __init__(self, g2p, stiffness, cfg: WalkSearchConfig):
         from tendon_rl.envs import make_env
 
+        if getattr(g2p, "feedback", None) is not None:
+            raise ConfigError("g2p.feedback is the air attempts' closed loop; the walk search plays its attempts "
+                              "open loop (feedback.enabled=false)")
         self.g2p, self.cfg = g2p, cfg
         self.env = make_env("walk", stiffness=stiffness, num_envs=g2p.runs, seed=g2p.seeds, **g2p.model_options)
         self.x = self.env.layout.chassis[0]
