@@ -262,3 +262,20 @@ def test_on_the_feedback_leg_the_closed_loop_tracks_the_cyclical_task_better_tha
            for loop, fb in (("open", False), ("closed", None))}
     assert not g.diverged.any()
     assert err["closed"] < 0.6 * err["open"], err
+
+
+def test_the_walk_search_refuses_feedback_before_any_work():
+    from hydra import compose, initialize_config_dir
+
+    from tendon_rl.codesign.command import resolve as codesign_resolve
+    from tendon_rl.commands import CONFIG_DIR
+    from tendon_rl.reproduce import resolve
+
+    from helpers import reproduce_config
+
+    with pytest.raises(ConfigError, match="^g2p.feedback is the air attempts' closed loop; the walk search"):
+        resolve(reproduce_config("experiment=locomotion_g2p", "g2p.feedback.enabled=true"))
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base=None):
+        cfg = compose("codesign", overrides=["objective=walk", "g2p.feedback.enabled=true"])
+    with pytest.raises(ConfigError, match="^g2p.feedback is the air attempts' closed loop; objective=walk"):
+        codesign_resolve(cfg)

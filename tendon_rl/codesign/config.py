@@ -55,6 +55,8 @@ def _grid_rule(c) -> str | None:
 def _walk_rule(c) -> str | None:
     if c.objective == "walk" and "walk" not in body_of(c.body).variants:
         return f"objective=walk is the leg's (its walk variant); body={body_of(c.body).name} has p2p, cyclical"
+    if c.objective == "walk" and c.g2p.feedback.enabled:
+        return "g2p.feedback is the air attempts' closed loop; objective=walk's search plays its attempts open loop"
     return None
 
 

@@ -71,7 +71,10 @@ class Body(Protocol):
     policy's observation (SAC's) holds the tracking target (the leg's, as first recorded,
     does not). ``published``: whether it is the paper's body, on which the published protocols
     other than the stiffness sweep (adaptation, locomotion, elasticity) are defined. ``camera``: the camera a
-    rendering uses (a name, or -1: MuJoCo's free camera).
+    rendering uses (a name, or -1: MuJoCo's free camera). Optional, not part of the protocol:
+    ``feedback_gains``, ``((P...), (I...))`` per tracked joint, the published gains of
+    closed-loop G2P on it (:mod:`tendon_rl.algos.g2p.feedback`; a body without them needs
+    them given).
     """
 
     name: str

@@ -86,6 +86,10 @@ class AdaptationConfig(ExperimentConfig):
 class LocomotionG2PConfig(ExperimentConfig):
     """Experiment 3 (paper Fig. 5): G2P's walk search with a babbled map, on the walk body."""
 
+    CHECKS = (*ExperimentConfig.CHECKS,
+              lambda c: ("g2p.feedback is the air attempts' closed loop; the walk search plays its attempts open loop"
+                         if c.g2p.feedback.enabled else None))
+
     experiment: str = option("locomotion_g2p", "the experiment (experiment=NAME picks it)")
     runs: int = option(100, "Monte Carlo runs, paired across stiffness", rule=integer(1))
     out: str = option("results/locomotion_g2p", "output directory")
