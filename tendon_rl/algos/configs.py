@@ -55,8 +55,8 @@ class FeedbackConfig:
     i: Any = option(None, "integral gain per joint, on the error's integral over the attempt (no reset); null: "
                     "the body's published gains (body=feedback_leg: 2, 6), required on every other body",
                     unit="1/s²", rule=GAINS)
-    delay: int = option(0, "sensory delay: step i's error is that of the posture d steps before the last one "
-                        "(no feedback in the first d + 1 steps)", unit="control steps", rule=integer(0))
+    delay: int = option(0, "sensory delay d: step i's error is the target's minus the posture after step "
+                        "i - 1 - d (no feedback before step d + 1)", unit="control steps", rule=integer(0))
 
     CHECKS = (lambda c: _open_loop(c),)
 
