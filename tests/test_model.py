@@ -278,6 +278,7 @@ def test_limit_activation_is_a_model_config_field_reaching_every_interface():
 
     assert ModelConfig().limit_activation is False
     options = dataclasses.asdict(ModelConfig(limit_activation=True))
+    del options["sensor_delay"]  # the batched env's option (its observations' delay), not the model's
     assert make_model("air", **options).actuator_actlimited.all()
     for on, want in ((False, 2.0), (True, 1.0)):
         env = make_env("babble", num_envs=1, seed=0, limit_activation=on)
