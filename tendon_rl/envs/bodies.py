@@ -148,6 +148,12 @@ def check_reach(value) -> tuple[tuple[str, float, float], ...] | None:
     return tuple(items)
 
 
+def qpos_addresses(model: mujoco.MjModel, names) -> np.ndarray:
+    """qpos addresses of those of the joints ``names`` that ``model`` has, in their order."""
+    return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
+                     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
+
+
 def names() -> tuple[str, ...]:
     """Every body ``body=NAME`` may name: tendon_rl's own, then other packages' (sorted)."""
     return (*_BUILT_IN, *sorted(_plugins().keys() - _BUILT_IN.keys()))

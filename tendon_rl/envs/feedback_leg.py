@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl import feedback_targets
-from tendon_rl.envs.bodies import Parts, check_names, check_reach
+from tendon_rl.envs.bodies import Parts, check_names, check_reach, qpos_addresses
 from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, _positive, check_choice, check_stiffness,
                                   check_stiffness_poly, check_tendon_stiffness)
 
@@ -196,11 +196,6 @@ def _compile(xml: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(xml)
 
 
-def _qposadr(model: mujoco.MjModel, names) -> np.ndarray:
-    return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
-                     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
-
-
 @dataclass(frozen=True)
 class FeedbackLeg:
     """The kinematic-feedback study's leg (Hip, Knee; muscles T_M0, T_M1, T_M2), 5 ms steps."""
@@ -235,7 +230,7 @@ class FeedbackLeg:
         return float(timestep)
 
     def chassis(self, model: mujoco.MjModel) -> np.ndarray:
-        return _qposadr(model, ("rootx", "rootz"))
+        return qpos_addresses(model, ("rootx", "rootz"))
 
     def series(self, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=int), np.zeros(0)

@@ -24,18 +24,12 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.envs.bodies import Parts, check_names, check_reach
+from tendon_rl.envs.bodies import Parts, check_names, check_reach, qpos_addresses
 from tendon_rl.envs.model import CAMERA, JOINTS, TENDONS, VARIANTS, model_xml
 
 # muscle Ti pulls tendon Ti
 LEG = Parts(JOINTS, TENDONS, TENDONS)
 PHYSICS_DT = 0.01  # its published timestep, s: 100 Hz
-
-
-def _qposadr(model: mujoco.MjModel, names) -> np.ndarray:
-    """qpos addresses of those of the joints ``names`` that ``model`` has."""
-    return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
-                     if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
 
 
 @dataclass(frozen=True)
@@ -71,10 +65,10 @@ class Leg:
         return float(timestep)
 
     def chassis(self, model: mujoco.MjModel) -> np.ndarray:
-        return _qposadr(model, ("rootx", "rootz"))
+        return qpos_addresses(model, ("rootx", "rootz"))
 
     def series(self, model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-        ids = _qposadr(model, (f"series_{t}" for t in TENDONS))
+        ids = qpos_addresses(model, (f"series_{t}" for t in TENDONS))
         k = np.array([model.jnt_stiffness[model.joint(f"series_{t}").id] for t in TENDONS]) if len(ids) else np.zeros(0)
         return ids, k
 

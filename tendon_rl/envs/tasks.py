@@ -135,10 +135,6 @@ class Layout:
 
     @classmethod
     def of(cls, model: mujoco.MjModel, body=bodies.DEFAULT) -> "Layout":
-        def qposadr(names):
-            return np.array([model.jnt_qposadr[model.joint(j).id] for j in names
-                             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0], dtype=int)
-
         b = bodies.get(body)
         p = b.parts(model)
         # (the leg's parallel springs' tendons come first, then the muscles' paths, if series)
@@ -147,7 +143,7 @@ class Layout:
         actuators = np.array([model.actuator(a).id for a in p.actuators])
         actadr = model.actuator_actadr[actuators]
         joint_ids = [model.joint(j).id for j in p.joints]
-        return cls(qposadr(p.joints), b.chassis(model), series, model.tendon_lengthspring[tendons].copy(),
+        return cls(bodies.qpos_addresses(model, p.joints), b.chassis(model), series, model.tendon_lengthspring[tendons].copy(),
                    model.tendon_stiffnesspoly[tendons].copy(), model.tendon_damping[tendons].copy(), series_k,
                    body=b, joints=p.joints, tendon_names=p.tendons, actuator_names=p.actuators,
                    tendons=tendons, actuators=actuators, gear=model.actuator_gear[actuators, 0].copy(),
