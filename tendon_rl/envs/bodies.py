@@ -148,6 +148,19 @@ def check_reach(value) -> tuple[tuple[str, float, float], ...] | None:
     return tuple(items)
 
 
+def refuse_mjcf_fields(body: str, parts: str, reach_words: str, path=None, joints=None, tendons=None,
+                       actuators=None, reach=None) -> None:
+    """A built-in body's check of its body config: the MJCF bodies' fields are refused in one
+    line naming them, with ``parts`` (what the body's are) and ``reach_words`` (why no reach)."""
+    if path:
+        raise ValueError(f"body.path is for body=mjcf; body={body} is built in")
+    named = {f: check_names(v, f) for f, v in (("joints", joints), ("tendons", tendons), ("actuators", actuators))}
+    if any(v is not None for v in named.values()):
+        raise ValueError(f"body.joints, body.tendons and body.actuators are for the MJCF bodies; {parts}")
+    if check_reach(reach) is not None:
+        raise ValueError(f"body.reach is for {reach_words}")
+
+
 def qpos_addresses(model: mujoco.MjModel, names) -> np.ndarray:
     """qpos addresses of those of the joints ``names`` that ``model`` has, in their order."""
     return np.array([model.jnt_qposadr[model.joint(j).id] for j in names

@@ -38,7 +38,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl import feedback_targets
-from tendon_rl.envs.bodies import Parts, check_names, check_reach, qpos_addresses
+from tendon_rl.envs.bodies import Parts, qpos_addresses, refuse_mjcf_fields
 from tendon_rl.envs.model import (INTEGRATORS, SPRINGS, _positive, check_choice, check_stiffness,
                                   check_stiffness_poly, check_tendon_stiffness)
 
@@ -238,13 +238,7 @@ class FeedbackLeg:
 
 def make(path=None, joints=None, tendons=None, actuators=None, reach=None) -> FeedbackLeg:
     """The feedback leg of a body config: it takes none of the MJCF bodies' fields."""
-    if path:
-        raise ValueError("body.path is for body=mjcf; body=feedback_leg is built in")
-    named = {f: check_names(v, f) for f, v in (("joints", joints), ("tendons", tendons), ("actuators", actuators))}
-    if any(v is not None for v in named.values()):
-        raise ValueError("body.joints, body.tendons and body.actuators are for the MJCF bodies; body=feedback_leg's "
-                         "are Hip, Knee and T_M0, T_M1, T_M2")
-    if check_reach(reach) is not None:
-        raise ValueError("body.reach is for the MJCF bodies; body=feedback_leg's targets span hip ±pi/3, "
-                         "knee [-pi/2, 0]")
+    refuse_mjcf_fields("feedback_leg", "body=feedback_leg's are Hip, Knee and T_M0, T_M1, T_M2",
+                       "the MJCF bodies; body=feedback_leg's targets span hip ±pi/3, knee [-pi/2, 0]",
+                       path, joints, tendons, actuators, reach)
     return FeedbackLeg()

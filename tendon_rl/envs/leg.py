@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from tendon_rl import targets
-from tendon_rl.envs.bodies import Parts, check_names, check_reach, qpos_addresses
+from tendon_rl.envs.bodies import Parts, qpos_addresses, refuse_mjcf_fields
 from tendon_rl.envs.model import CAMERA, JOINTS, TENDONS, VARIANTS, model_xml
 
 # muscle Ti pulls tendon Ti
@@ -75,12 +75,7 @@ class Leg:
 
 def make(path=None, joints=None, tendons=None, actuators=None, reach=None) -> Leg:
     """The leg of a body config: it takes none of the MJCF bodies' fields."""
-    if path:
-        raise ValueError("body.path is for body=mjcf; body=leg is built in")
-    named = {f: check_names(v, f) for f, v in (("joints", joints), ("tendons", tendons), ("actuators", actuators))}
-    if any(v is not None for v in named.values()):
-        raise ValueError("body.joints, body.tendons and body.actuators are for the MJCF bodies; the leg's are "
-                         "hip, knee and T0, T1, T2")
-    if check_reach(reach) is not None:
-        raise ValueError("body.reach is for the other bodies; the leg's targets are the published ones")
+    refuse_mjcf_fields("leg", "the leg's are hip, knee and T0, T1, T2",
+                       "the other bodies; the leg's targets are the published ones",
+                       path, joints, tendons, actuators, reach)
     return Leg()
